@@ -1,0 +1,104 @@
+"""Atomic output: a run's files appear complete, or not at all.
+
+Every command that writes files goes through :class:`OutputDir`. Files are written into a
+staging folder beside the destination; only when the command finishes without error are
+they moved into place, each with an atomic ``os.replace``. A failure or Ctrl-C part-way
+leaves the destination as it was. Long runs that must keep what they logged so far on
+Ctrl-C call :meth:`OutputDir.commit` from their interrupt handler.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from pathlib import Path
+
+from sim.errors import InputError
+
+
+def check_writable(directory: str | os.PathLike, field: str = "--out") -> Path:
+    """Fail early, with a clear message, when ``directory`` cannot be created or written."""
+    path = Path(directory)
+    if path.exists() and not path.is_dir():
+        raise InputError("command line", field, f"{path} exists and is not a folder")
+    parent = path
+    while not parent.exists():
+        parent = parent.parent
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise InputError("command line", field, f"cannot write to {parent}")
+    return path
+
+
+def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
+    """Write ``data`` to ``path`` through a temporary file and ``os.replace``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    atomic_write_bytes(path, text.encode("utf-8"))
+
+
+class OutputDir:
+    """A destination folder whose files are staged and then moved into place together.
+
+    Use as a context manager; :meth:`path` gives where to write a file now::
+
+        with OutputDir("runs/reproduce") as out:
+            fig.savefig(out.path("fig3.png"))
+            atomic_write_text(out.path("results.json"), text)
+
+    On a clean exit the staged files replace those of the same name in the destination.
+    On an exception nothing in the destination changes and the staging folder is removed.
+    """
+
+    def __init__(self, directory: str | os.PathLike, field: str = "--out"):
+        self.directory = check_writable(directory, field)
+        self._staging: Path | None = None
+
+    def __enter__(self) -> "OutputDir":
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self._staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=self.directory))
+        return self
+
+    def path(self, name: str) -> Path:
+        """Where to write the file ``name`` (relative to the destination) while staging."""
+        if self._staging is None:
+            raise RuntimeError("OutputDir.path() used outside its with-block")
+        target = self._staging / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        return target
+
+    def commit(self) -> list[Path]:
+        """Move every staged file into the destination; return the destination paths."""
+        if self._staging is None:
+            return []
+        moved = []
+        for staged in sorted(p for p in self._staging.rglob("*") if p.is_file()):
+            final = self.directory / staged.relative_to(self._staging)
+            final.parent.mkdir(parents=True, exist_ok=True)
+            os.replace(staged, final)
+            moved.append(final)
+        shutil.rmtree(self._staging, ignore_errors=True)
+        self._staging = None
+        return moved
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is None:
+            self.commit()
+        elif self._staging is not None:
+            shutil.rmtree(self._staging, ignore_errors=True)
+            self._staging = None
+            try:
+                self.directory.rmdir()  # only if it is empty, i.e. we created it for nothing
+            except OSError:
+                pass
