@@ -18,10 +18,10 @@ import numpy as np
 
 from robot.bullet import BulletClient, pybullet
 
-#: World light direction of the renders (towards the light: from above, front-left).
-LIGHT_DIRECTION = (0.4, 0.3, 1.0)
+#: World direction towards the light of the renders: nearly overhead.
+LIGHT_DIRECTION = (0.25, 0.15, 1.0)
 #: Ambient, diffuse and specular light coefficients of the renders.
-LIGHT_COEFFICIENTS = (0.65, 0.35, 0.05)
+LIGHT_COEFFICIENTS = (0.75, 0.3, 0.03)
 
 
 @dataclass(frozen=True)
@@ -182,6 +182,7 @@ def render(client: BulletClient, position: np.ndarray, rotation: np.ndarray,
     rgb = np.ascontiguousarray(np.reshape(rgba, shape + (4,))[..., :3], dtype=np.uint8)
     near, far = intrinsics.near, intrinsics.far
     # z = far·near / (far − (far − near)·d), d the OpenGL depth-buffer value in [0, 1]
-    depth = (far * near / (far - (far - near) * np.reshape(depth_buffer, shape))).astype(np.float32)
+    depth = far * near / (far - (far - near) * np.reshape(depth_buffer, shape))
+    depth = np.clip(depth, near, far).astype(np.float32)  # float32 buffer rounding
     mask = np.reshape(seg, shape).astype(np.int32, copy=False) if segmentation else None
     return CameraImage(rgb=rgb, depth=depth, segmentation=mask, frame_index=frame_index)

@@ -34,6 +34,7 @@ from typing import Any, Mapping
 import numpy as np
 import yaml
 
+from sim import scene
 from sim.errors import InputError
 
 #: Name of the empty label (the paper's ∅) in files; index 0 of every label set.
@@ -273,9 +274,9 @@ def _join(where: str, key: str) -> str:
 
 
 _TOP_FIELDS = {"name", "description", "frame_s", "n_frames", "field_of_view_deg", "head",
-               "modalities", "error_rates", "objects", "ideal"}
+               "modalities", "error_rates", "objects", "ideal", "world"}
 _OBJECT_FIELDS = {"id", "name", "azimuth_deg", "present", "labels", "no_label",
-                  "error_rates"}
+                  "error_rates", "body"}
 
 
 def load_scenario(path: str | Path) -> Scenario:
@@ -325,6 +326,7 @@ def parse_scenario(raw: Any, source: str = "<scenario>") -> Scenario:
 
     modalities = _parse_modalities(r, raw["modalities"])
     global_rates = _parse_error_rates(r, raw.get("error_rates", {}) or {}, modalities)
+    world = scene.parse_world(raw.get("world"), r)
 
     objects_raw = r.sequence(raw["objects"], "objects")
     if not objects_raw:
@@ -332,17 +334,20 @@ def parse_scenario(raw: Any, source: str = "<scenario>") -> Scenario:
     objects = []
     seen_ids: dict[int, int] = {}
     for k, obj in enumerate(objects_raw):
-        spec = _parse_object(r, obj, f"objects[{k}]", n_frames, modalities, global_rates)
+        spec = _parse_object(r, obj, f"objects[{k}]", n_frames, modalities, global_rates,
+                             frame_s, world, k)
         if spec.id in seen_ids:
             r.fail(f"objects[{k}].id", f"id {spec.id} is already used by objects[{seen_ids[spec.id]}]")
         seen_ids[spec.id] = k
         objects.append(spec)
 
     ideal = _parse_ideal(r, raw.get("ideal"), n_frames, seen_ids)
+    world, objects = scene.complete_scene(r, raw.get("world"), world, objects, modalities,
+                                          n_frames, frame_s)
     return Scenario(name=name, description=description, source=source, frame_s=frame_s,
                     n_frames=n_frames, field_of_view=math.radians(fov_deg),
                     rest_azimuth=rest, max_speed=speed, modalities=modalities,
-                    objects=tuple(objects), ideal_focus=ideal)
+                    objects=tuple(objects), ideal_focus=ideal, world=world)
 
 
 def _parse_modalities(r: _Reader, raw: Any) -> tuple[Modality, ...]:
@@ -419,7 +424,8 @@ def _label_track(r: _Reader, raw: Any, where: str, n_frames: int, modality: Moda
 
 
 def _parse_object(r: _Reader, raw: Any, where: str, n_frames: int, modalities,
-                  global_rates: np.ndarray) -> ObjectSpec:
+                  global_rates: np.ndarray, frame_s: float, world: "scene.WorldSpec",
+                  index: int) -> ObjectSpec:
     r.mapping(raw, where, _OBJECT_FIELDS, {"id", "azimuth_deg", "labels"})
     obj_id = r.integer(raw["id"], f"{where}.id", low=1)
     name = str(raw.get("name", f"o{obj_id}"))
@@ -448,8 +454,11 @@ def _parse_object(r: _Reader, raw: Any, where: str, n_frames: int, modalities,
     rates = _parse_error_rates(r, raw.get("error_rates", {}) or {}, modalities,
                                f"{where}.error_rates", base=global_rates)
     rates.setflags(write=False)
+    body = scene.parse_body(raw.get("body"), r, f"{where}.body", azimuth=azimuth,
+                            present=(start, end), frame_s=frame_s, world=world,
+                            default_kind=scene.kind_from_labels(modalities, tracks), index=index)
     return ObjectSpec(id=obj_id, name=name, azimuth=azimuth, present=(start, end),
-                      labels=tuple(tracks), error_rates=rates)
+                      labels=tuple(tracks), error_rates=rates, body=body)
 
 
 def _parse_ideal(r: _Reader, raw: Any, n_frames: int, ids: dict[int, int]) -> np.ndarray:

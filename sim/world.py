@@ -1,0 +1,522 @@
+"""The PyBullet world of a scenario: floor, robot head and scene bodies, frame by frame.
+
+The world, the scenario and the loop are kept apart (as dm_control keeps ``Physics``,
+``Task`` and ``Environment``): a :class:`World` is built from a
+:class:`sim.scenario.Scenario` and advanced one 20 ms frame at a time by whoever owns the
+loop. The frame rate is not the physics rate: each :meth:`World.step_frame` runs
+``physics_substeps`` physics steps (5 steps of 1/250 s by default), then puts the scene
+bodies where the scenario says they are at the new frame.
+
+Scene bodies are kinematic (mass 0) and built of parts, each its own static rigid body in
+maximal coordinates (a multibody with links would cost microseconds per physics step;
+these cost almost nothing): persons (legs, torso and arms in their clothing colour, a
+head), fires (embers and seven flame tongues; three of them change colour every frame,
+drawn from the generator given to the world) and props (a box). A room (four walls and
+a ceiling) stands around the robot (``world.room_size_m``). A body that is absent (outside its
+object's ``present`` interval) is parked 100 m under the floor, out of every
+view. Ground truth for each scenario object (azimuth and distance in the world and in the
+head frame, whether its source point is in the camera's view) is :meth:`World.ground_truth`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from robot import camera as camera_module
+from robot.bullet import RendererError, direct_client, pybullet, silenced_c_output
+from robot.camera import CameraImage, CameraIntrinsics
+from robot.head import Head
+from sim import scene
+from sim.errors import InputError
+from sim.scenario import Scenario
+
+GRAVITY_M_S2 = 9.81
+#: Where absent bodies wait, world z, m.
+PARKING_DEPTH_M = -100.0
+#: Half the side of the square floor, m.
+FLOOR_HALF_SIZE_M = 15.0
+#: Ember colour of fires.
+EMBER_RGB = (0.22, 0.10, 0.05)
+#: Height and thickness of the room's walls, m.
+WALL_HEIGHT_M = 2.8
+WALL_THICKNESS_M = 0.1
+CEILING_RGB = (0.93, 0.93, 0.92)
+#: How many flame tongues of a fire change colour each frame (the largest ones).
+FLICKERING_TONGUES = 3
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Where every scenario object is at one frame, seen from the robot head.
+
+    Arrays have one entry per scenario object, in scenario order; entries of absent
+    objects are NaN (and ``False`` for ``in_view``). The reference point of an object is
+    its *source point*: a person's head centre, the middle of a fire or a prop.
+
+    Attributes
+    ----------
+    frame_index : int
+    time_s : float
+    object_ids : np.ndarray
+        Scenario object ids, shape ``(n,)``, int.
+    present : np.ndarray
+        Shape ``(n,)``, bool.
+    position_world : np.ndarray
+        Source points, world frame, m, shape ``(n, 3)``.
+    azimuth_world : np.ndarray
+        Direction from the head centre in the world frame, rad, counter-clockwise from +x,
+        shape ``(n,)``.
+    distance : np.ndarray
+        Distance from the head centre, m, shape ``(n,)``.
+    azimuth_head, elevation_head : np.ndarray
+        Direction in the head frame, rad, shape ``(n,)``: azimuth counter-clockwise from
+        the head's +x (+left), elevation up from the head's xy plane.
+    in_view : np.ndarray
+        Whether the source point is inside the camera's field of view and clipping
+        planes, shape ``(n,)``, bool.
+    """
+
+    frame_index: int
+    time_s: float
+    object_ids: np.ndarray
+    present: np.ndarray
+    position_world: np.ndarray
+    azimuth_world: np.ndarray
+    distance: np.ndarray
+    azimuth_head: np.ndarray
+    elevation_head: np.ndarray
+    in_view: np.ndarray
+
+
+class _SceneBody:
+    """One scenario object's PyBullet bodies (one per part) and how to place them."""
+
+    def __init__(self, spec: scene.BodySpec, uids: list[int], offsets: np.ndarray,
+                 flames: list[tuple[int, np.ndarray]]):
+        self.spec = spec
+        self.uids = uids
+        self.offsets = offsets  # (n_parts, 3) part centres in the body frame, m
+        self.flames = flames  # (uid, base rgb) of each flickering part
+        self.placed: tuple | None = None
+
+
+class World:
+    """A scenario's physical world in an off-screen PyBullet client.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Any scenario; label-level ones get default bodies (:func:`sim.scene.resolve_scene`).
+    rng : np.random.Generator
+        Draws the fire flicker, once per frame; the same seed gives the same images.
+    egl : bool
+        Render with the EGL plugin instead of the tiny renderer (loaded first, before any
+        body).
+    camera : CameraIntrinsics, optional
+        Head camera intrinsics; default from the scenario's ``world.camera``.
+
+    Attributes
+    ----------
+    client : BulletClient
+    head : robot.head.Head
+    frame_index : int
+        The current frame ``n``; the world is built at frame 0.
+    frame_s, physics_dt : float
+        Frame length and physics step, s.
+    physics_substeps : int
+    object_ids : np.ndarray
+        Scenario object ids in scenario order, shape ``(n,)``.
+    body_uids : dict[int, tuple[int, ...]]
+        PyBullet body ids of each object's parts, by object id.
+
+    Raises
+    ------
+    InputError
+        When the scenario's head speed exceeds what the head can do.
+    RendererError
+        When ``egl`` is asked for and the plugin cannot be loaded.
+    """
+
+    def __init__(self, scenario: Scenario, rng: np.random.Generator, *, egl: bool = False,
+                 camera: CameraIntrinsics | None = None):
+        self.scenario = scenario
+        self.spec, specs = scene.resolve_scene(scenario)
+        self.frame_s = scenario.frame_s
+        self.physics_substeps = self.spec.physics_substeps
+        self.physics_dt = self.frame_s / self.physics_substeps
+        self.egl = egl
+        self._rng = rng
+        self.frame_index = 0
+        self._last_image: CameraImage | None = None
+        self._start = np.array([o.present[0] for o in scenario.objects])
+        self._end = np.array([o.present[1] for o in scenario.objects])
+
+        self.client = direct_client(egl=egl)
+        self.client.setGravity(0.0, 0.0, -GRAVITY_M_S2)
+        self.client.setTimeStep(self.physics_dt)
+        self._build_room()
+        intrinsics = camera or CameraIntrinsics(
+            width=self.spec.camera_width, height=self.spec.camera_height,
+            horizontal_fov=self.spec.camera_horizontal_fov)
+        x0, y0 = self.spec.robot_position
+        try:
+            self.head = Head(self.client, (x0, y0, 0.0), max_yaw_speed=scenario.max_speed,
+                             max_pitch_speed=scenario.max_speed, camera=intrinsics)
+            self.head.reset(scenario.rest_azimuth, 0.0)
+        except ValueError as error:
+            self.close()
+            raise InputError(scenario.source, "head", str(error)) from None
+
+        self._bodies = [self._build_body(spec) for spec in specs]
+        self.object_ids = np.array([o.id for o in scenario.objects], dtype=np.int64)
+        self.body_uids = {int(o.id): tuple(b.uids) for o, b in zip(scenario.objects, self._bodies)}
+        self._uid_to_object = np.zeros(self.client.getNumBodies() + 1, dtype=np.int64)
+        for object_id, uids in self.body_uids.items():
+            self._uid_to_object[np.asarray(uids) + 1] = object_id
+        self._place_bodies()
+
+    # -- time -------------------------------------------------------------------------
+
+    @property
+    def time_s(self) -> float:
+        """Time of the current frame, s (``frame_index * frame_s``)."""
+        return self.frame_index * self.frame_s
+
+    def step_frame(self) -> None:
+        """Advance one frame: ``physics_substeps`` physics steps, then the scene bodies
+        move, appear or disappear, and fires flicker, as the scenario says at the new
+        frame."""
+        for _ in range(self.physics_substeps):
+            self.client.stepSimulation()
+        self.frame_index += 1
+        self._place_bodies()
+
+    def advance_to(self, frame_index: int) -> None:
+        """Step frames until ``frame_index`` (no-op when already there).
+
+        Raises
+        ------
+        ValueError
+            When ``frame_index`` is in the past.
+        """
+        if frame_index < self.frame_index:
+            raise ValueError(f"frame_index {frame_index} is before the current frame "
+                             f"{self.frame_index}; build a new World to go back")
+        while self.frame_index < frame_index:
+            self.step_frame()
+
+    # -- scene ------------------------------------------------------------------------
+
+    @property
+    def bodies(self) -> tuple[scene.BodySpec, ...]:
+        """The body of every scenario object, in scenario order."""
+        return tuple(b.spec for b in self._bodies)
+
+    def present(self) -> np.ndarray:
+        """Whether each scenario object exists at the current frame, shape ``(n,)``."""
+        return (self._start <= self.frame_index) & (self.frame_index < self._end)
+
+    def labels(self) -> dict[int, dict[str, str]]:
+        """The true label of every object in every modality at the current frame
+        (``"none"`` when it has none), keyed by object id then modality name. Past the
+        scenario's last frame, the labels of the last frame."""
+        n = min(self.frame_index, self.scenario.n_frames - 1)
+        return {int(o.id): {m.name: m.labels[int(track[n])]
+                            for m, track in zip(self.scenario.modalities, o.labels)}
+                for o in self.scenario.objects}
+
+    def source_positions_world(self) -> np.ndarray:
+        """Source point of every object at the current frame, world frame, m, shape
+        ``(n, 3)``; NaN for absent objects."""
+        positions = np.full((len(self._bodies), 3), np.nan)
+        for k, (body, here) in enumerate(zip(self._bodies, self.present())):
+            if here:
+                positions[k, :2] = body.spec.positions_at(self.time_s)
+                positions[k, 2] = body.spec.source_height
+        return positions
+
+    def ground_truth(self) -> GroundTruth:
+        """Azimuth, distance and visibility of every object at the current frame."""
+        sources = self.source_positions_world()
+        head_position, head_rotation = self.head.head_pose_world()
+        offset = sources - head_position
+        local = offset @ head_rotation  # rows: Rᵀ (p − p_head), the head frame
+        camera_position, camera_rotation = self.head.camera_pose_world()
+        seen = (sources - camera_position) @ camera_rotation
+        intrinsics = self.head.camera
+        with np.errstate(invalid="ignore"):
+            in_view = ((seen[:, 0] >= intrinsics.near) & (seen[:, 0] <= intrinsics.far)
+                       & (np.abs(np.arctan2(seen[:, 1], seen[:, 0])) <= intrinsics.horizontal_fov / 2)
+                       & (np.abs(np.arctan2(seen[:, 2], seen[:, 0])) <= intrinsics.vertical_fov / 2))
+        return GroundTruth(
+            frame_index=self.frame_index, time_s=self.time_s, object_ids=self.object_ids.copy(),
+            present=self.present(), position_world=sources,
+            azimuth_world=np.arctan2(offset[:, 1], offset[:, 0]),
+            distance=np.linalg.norm(offset, axis=1),
+            azimuth_head=np.arctan2(local[:, 1], local[:, 0]),
+            elevation_head=np.arctan2(local[:, 2], np.hypot(local[:, 0], local[:, 1])),
+            in_view=in_view)
+
+    # -- camera -----------------------------------------------------------------------
+
+    def render(self, intrinsics: CameraIntrinsics | None = None, *,
+               segmentation: bool = True) -> CameraImage:
+        """Render the head camera now.
+
+        Parameters
+        ----------
+        intrinsics : CameraIntrinsics, optional
+            Render with these instead of the head camera's (e.g. a larger image for a
+            person to look at).
+        segmentation : bool
+            Also return the segmentation mask (PyBullet body ids; see
+            :meth:`object_id_image`).
+        """
+        position, rotation = self.head.camera_pose_world()
+        return camera_module.render(self.client, position, rotation,
+                                    intrinsics or self.head.camera, segmentation=segmentation,
+                                    egl=self.egl, frame_index=self.frame_index)
+
+    def camera_image(self) -> CameraImage:
+        """The head camera's image for the current frame, rendered every
+        ``world.camera.every_n_frames`` frames; in between, the last one rendered (its
+        ``frame_index`` says when)."""
+        due = self.frame_index % self.spec.camera_every == 0
+        if self._last_image is None or (due and self._last_image.frame_index != self.frame_index):
+            self._last_image = self.render()
+        return self._last_image
+
+    def object_id_image(self, segmentation: np.ndarray) -> np.ndarray:
+        """Scenario object id seen at each pixel, 0 for none (floor, walls, robot, sky).
+
+        Parameters
+        ----------
+        segmentation : np.ndarray
+            A :class:`CameraImage` segmentation mask, shape ``(H, W)``, int.
+
+        Returns
+        -------
+        np.ndarray
+            Shape ``(H, W)``, int64.
+        """
+        return self._uid_to_object[np.asarray(segmentation) + 1]
+
+    # -- lifetime ---------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Disconnect the PyBullet client (silently). The world cannot be used after."""
+        if getattr(self, "client", None) is not None:
+            with silenced_c_output():
+                try:
+                    self.client.disconnect()
+                except pybullet.error:
+                    pass
+            self.client._client = -1  # so that BulletClient.__del__ does not disconnect again
+            self.client = None
+
+    def __enter__(self) -> "World":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- building ---------------------------------------------------------------------
+
+    def _build_room(self) -> None:
+        """The floor (a plane to collide with, a box to see), the walls and the ceiling."""
+        c = self.client
+        x0, y0 = self.spec.robot_position
+        visual = c.createVisualShape(pybullet.GEOM_BOX,
+                                     halfExtents=[FLOOR_HALF_SIZE_M, FLOOR_HALF_SIZE_M, 0.005],
+                                     visualFramePosition=[0.0, 0.0, -0.005],
+                                     rgbaColor=[*self.spec.floor_rgb, 1.0])
+        self.floor_id = c.createMultiBody(0.0, c.createCollisionShape(pybullet.GEOM_PLANE),
+                                          visual, [x0, y0, 0.0], useMaximalCoordinates=True)
+        self.wall_ids: list[int] = []
+        size_x, size_y = self.spec.room_size
+        if size_x == 0:
+            return
+        t, h = WALL_THICKNESS_M, WALL_HEIGHT_M
+        for centre, half in (((x0 + (size_x + t) / 2, y0), (t / 2, size_y / 2 + t, h / 2)),
+                             ((x0 - (size_x + t) / 2, y0), (t / 2, size_y / 2 + t, h / 2)),
+                             ((x0, y0 + (size_y + t) / 2), (size_x / 2 + t, t / 2, h / 2)),
+                             ((x0, y0 - (size_y + t) / 2), (size_x / 2 + t, t / 2, h / 2))):
+            wall = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=list(half),
+                                       rgbaColor=[*self.spec.wall_rgb, 1.0])
+            self.wall_ids.append(c.createMultiBody(0.0, -1, wall, [*centre, h / 2],
+                                                  useMaximalCoordinates=True))
+        ceiling = c.createVisualShape(pybullet.GEOM_BOX,
+                                      halfExtents=[size_x / 2 + t, size_y / 2 + t, t / 2],
+                                      rgbaColor=[*CEILING_RGB, 1.0])
+        self.wall_ids.append(c.createMultiBody(0.0, -1, ceiling, [x0, y0, h + t / 2],
+                                              useMaximalCoordinates=True))
+
+    def _build_body(self, spec: scene.BodySpec) -> _SceneBody:
+        c = self.client
+        builder = {"person": _person_parts, "fire": _fire_parts, "prop": _prop_parts}[spec.kind]
+        parts = builder(spec)
+        uids, offsets, flames = [], [], []
+        for k, part in enumerate(parts):
+            if part.shape == pybullet.GEOM_MESH:
+                vertices, indices, normals = part.size
+                size = {"vertices": vertices, "indices": indices, "normals": normals}
+            elif part.shape == pybullet.GEOM_BOX:
+                size = {"halfExtents": part.size}
+            elif part.shape == pybullet.GEOM_CYLINDER:
+                size = {"radius": part.size[0], "length": part.size[1]}
+            else:
+                size = {"radius": part.size[0]}
+            visual = c.createVisualShape(part.shape, rgbaColor=[*part.rgb, 1.0], **size)
+            # the first part carries the body's collision cylinder (for ray tests)
+            collision = -1 if k else c.createCollisionShape(
+                pybullet.GEOM_CYLINDER, radius=spec.radius, height=spec.height,
+                collisionFramePosition=[0.0, 0.0, spec.height / 2 - part.z])
+            uid = c.createMultiBody(0.0, collision, visual, [0.0, 0.0, PARKING_DEPTH_M],
+                                    useMaximalCoordinates=True)
+            uids.append(uid)
+            offsets.append((*part.offset, part.z))
+            if part.flame and len(flames) < FLICKERING_TONGUES:
+                flames.append((uid, np.array(part.rgb)))
+        return _SceneBody(spec, uids, np.array(offsets, dtype=float), flames)
+
+    def _place_bodies(self) -> None:
+        robot = self.spec.robot_position
+        t = self.time_s
+        for body, here in zip(self._bodies, self.present()):
+            if not here:
+                placement = None
+            elif body.spec.motion is None and body.placed is not None:
+                placement = body.placed  # standing still
+            else:
+                x, y = body.spec.positions_at(t)
+                heading = body.spec.heading_at(t)
+                if heading is None:  # standing: face the robot
+                    heading = math.atan2(robot[1] - y, robot[0] - x)
+                placement = (float(x), float(y), heading)
+            if placement != body.placed:
+                self._move(body, placement)
+            if here and body.flames:
+                # flicker: brightness in [0.75, 1], a little more or less yellow
+                draws = self._rng.uniform(size=(len(body.flames), 2))
+                for (uid, rgb), (gain, shift) in zip(body.flames, draws):
+                    colour = np.clip(rgb * (0.75 + 0.25 * gain)
+                                     + np.array([0.0, 0.24 * shift - 0.12, 0.0]), 0.0, 1.0)
+                    self.client.changeVisualShape(uid, -1, rgbaColor=[*colour.tolist(), 1.0])
+
+    def _move(self, body: _SceneBody, placement: tuple | None) -> None:
+        """Put every part of ``body`` at ``(x, y, heading)``, or park it when ``None``."""
+        if placement is None:
+            positions = np.zeros_like(body.offsets)
+            positions[:, 2] = PARKING_DEPTH_M
+            heading = 0.0
+        else:
+            x, y, heading = placement
+            cos, sin = math.cos(heading), math.sin(heading)
+            # p = (x, y, 0) + R_z(heading) · offset
+            positions = np.column_stack([
+                x + cos * body.offsets[:, 0] - sin * body.offsets[:, 1],
+                y + sin * body.offsets[:, 0] + cos * body.offsets[:, 1],
+                body.offsets[:, 2]])
+        orientation = [0.0, 0.0, math.sin(heading / 2), math.cos(heading / 2)]
+        for uid, position in zip(body.uids, positions.tolist()):
+            self.client.resetBasePositionAndOrientation(uid, position, orientation)
+        body.placed = placement
+
+
+@dataclass(frozen=True)
+class _Part:
+    """One visual part of a scene body.
+
+    ``size`` is the half extents of a box, ``(radius, length)`` of a cylinder, ``(radius,)``
+    of a sphere, ``(vertices, indices, normals)`` of a mesh; ``z`` the height of its
+    origin (the centre of a box, cylinder or sphere; the bottom of a mesh) above the
+    floor, m; ``offset`` its (x, y) in the body frame, m (bodies face their local +x);
+    ``flame`` whether it flickers.
+    """
+
+    shape: int
+    size: tuple
+    z: float
+    rgb: tuple
+    offset: tuple = (0.0, 0.0)
+    flame: bool = False
+
+
+def _person_parts(spec: scene.BodySpec) -> list[_Part]:
+    h, width = spec.height, spec.radius / 0.25
+    head_r = scene.person_head_radius(h)
+    leg_top = 0.47 * h
+    torso_top = h - 2 * head_r - 0.017 * h
+    shoulder = 0.19 * width
+    look = spec.appearance
+    legs = _Part(pybullet.GEOM_BOX, (0.09 * width, 0.15 * width, leg_top / 2), leg_top / 2,
+                 look.trousers_rgb)
+    torso = _Part(pybullet.GEOM_BOX, (0.11 * width, shoulder, (torso_top - leg_top) / 2),
+                  (torso_top + leg_top) / 2, look.rgb)
+    arm_length = 0.34 * h
+    arms = [_Part(pybullet.GEOM_BOX, (0.045 * width, 0.045 * width, arm_length / 2),
+                  torso_top - arm_length / 2, look.rgb, (0.0, side * (shoulder + 0.05 * width)))
+            for side in (1, -1)]
+    head = _Part(pybullet.GEOM_SPHERE, (head_r,), h - head_r, look.skin_rgb)
+    return [legs, torso, *arms, head]
+
+
+#: Flame tongues of a fire: (x, y) offset and radius as fractions of the footprint
+#: radius, height as a fraction of the fire's height, and how yellow (0: the fire's colour,
+#: 1: yellow). The tongues at +x face the robot.
+_TONGUES = ((0.0, 0.0, 0.55, 1.0, 0.35), (0.0, 0.57, 0.40, 0.70, 0.0),
+            (0.0, -0.57, 0.40, 0.75, 0.0), (-0.40, 0.0, 0.40, 0.80, 0.1),
+            (0.33, 0.27, 0.35, 0.55, 0.7), (0.33, -0.27, 0.33, 0.50, 0.7),
+            (0.57, 0.0, 0.25, 0.35, 1.0))
+_FLAME_YELLOW = np.array([1.0, 0.85, 0.25])
+
+
+def _tongue_mesh(radius: float, height: float, segments: int = 10, rings: int = 7):
+    """A teardrop of revolution: widest at 30 % of its height, pointed at the top.
+
+    Returns ``(vertices, indices, normals)`` for ``createVisualShape(GEOM_MESH, ...)``;
+    vertices in m, the bottom at z = 0.
+    """
+    vertices, normals = [], []
+    for i in range(rings):
+        u = i / (rings - 1)
+        if u < 0.3:
+            profile = max(math.sin(0.5 * math.pi * u / 0.3), 0.15)
+        else:
+            profile = (1.0 - (u - 0.3) / 0.7) ** 1.3
+        for k in range(segments):
+            angle = 2.0 * math.pi * k / segments
+            vertices.append([radius * profile * math.cos(angle),
+                             radius * profile * math.sin(angle), u * height])
+            normals.append([math.cos(angle), math.sin(angle), 0.2])
+    vertices.append([0.0, 0.0, 0.0])
+    normals.append([0.0, 0.0, -1.0])
+    indices = []
+    for i in range(rings - 1):
+        for k in range(segments):
+            a, b = i * segments + k, i * segments + (k + 1) % segments
+            indices += [a, b, b + segments, a, b + segments, a + segments]
+    bottom = len(vertices) - 1
+    for k in range(segments):
+        indices += [(k + 1) % segments, k, bottom]
+    return vertices, indices, normals
+
+
+def _fire_parts(spec: scene.BodySpec) -> list[_Part]:
+    h, r, rgb = spec.height, spec.radius, np.array(spec.appearance.rgb)
+    ember_height = 0.06 * h
+    embers = _Part(pybullet.GEOM_BOX, (0.9 * r, 0.9 * r, ember_height / 2), ember_height / 2,
+                   EMBER_RGB)
+    flames = [_Part(pybullet.GEOM_MESH, _tongue_mesh(f * r, hf * h), 0.5 * ember_height,
+                    tuple(np.clip((1.0 - mix) * rgb + mix * _FLAME_YELLOW, 0.0, 1.0)),
+                    offset=(dx * r, dy * r), flame=True)
+              for dx, dy, f, hf, mix in _TONGUES]
+    return [embers, *flames]
+
+
+def _prop_parts(spec: scene.BodySpec) -> list[_Part]:
+    h, r = spec.height, spec.radius
+    return [_Part(pybullet.GEOM_BOX, (0.7 * r, 0.7 * r, h / 2), h / 2, spec.appearance.rgb)]
