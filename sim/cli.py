@@ -17,6 +17,7 @@ from sim.errors import InputError
 #: Modules that define a sub-command, in the order ``dwmod --help`` lists them.
 COMMAND_MODULES = (
     "sim.reproduce",
+    "sim.localise_eval",
 )
 
 

@@ -1,0 +1,753 @@
+"""The localisation expert: where the sound sources are, from the two ear signals.
+
+Each 20 ms frame, :class:`LocalisationExpert` takes the ear signals and the head's yaw and
+
+1. estimates the interaural time difference of up to ``max_sources`` sources by GCC-PHAT
+   over +-1 ms lags (a fine grid of lags evaluated directly from the whitened cross-spectrum,
+   then parabolic interpolation between grid points, several peaks for simultaneous
+   sources), and the interaural level difference per frequency band;
+2. maps both to a lateral angle by inverting the spherical-head model used for synthesis
+   (:mod:`robot.binaural_model`: Woodworth ITD, Brown & Duda head shadow);
+3. turns each lateral angle into the two world azimuths it allows, in front of and behind
+   the interaural axis (``yaw + lateral`` and ``yaw + pi - lateral``), and tracks them with
+   filterpy Kalman filters (state: world azimuth and its rate; innovations wrapped to
+   +-pi), with gating, global-nearest-neighbour assignment, track birth, confirmation and
+   death, and a variance per track.
+
+Front and back are told apart by the head's own rotation: each unresolved track keeps one
+Kalman filter per hypothesis; when the head turns, the true source stays put in world
+coordinates while its mirror image moves at twice the head's angular velocity, so the
+filter of the wrong hypothesis accumulates large innovations. Once the log-likelihood
+ratio of the two exceeds a threshold, the losing filter is dropped. With a still head both
+hypotheses explain the data equally and the track reports the one in front.
+
+Tracks are kept through silences of up to ``max_silence_s`` (5 s by default): the rate
+relaxes to zero and the variance grows, but the track and its id remain.
+
+This module takes signals and poses as arguments and imports nothing from :mod:`sim`.
+
+References
+----------
+.. [1] C. H. Knapp and G. C. Carter, "The generalized correlation method for estimation of
+   time delay," *IEEE Trans. Acoust., Speech, Signal Process.* 24(4), 320-327, 1976.
+.. [2] R. S. Woodworth, *Experimental Psychology*. New York: Holt, 1938.
+.. [3] C. P. Brown and R. O. Duda, "A structural model for binaural sound synthesis,"
+   *IEEE Trans. Speech Audio Process.* 6(5), 476-488, 1998.
+.. [4] Y. Bar-Shalom, X. R. Li and T. Kirubarajan, *Estimation with Applications to
+   Tracking and Navigation*. Wiley, 2001 (gating, GNN assignment, track management).
+.. [5] F. L. Wightman and D. J. Kistler, "Resolution of front-back ambiguity in spatial
+   hearing by listener and source movement," *J. Acoust. Soc. Am.* 105(5), 2841-2853, 1999.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from filterpy.common import Q_discrete_white_noise
+from filterpy.kalman import KalmanFilter
+from scipy.optimize import linear_sum_assignment
+
+from robot import binaural_model as bm
+
+#: Reference sound pressure for dB SPL, pascals.
+_P_REF_PA = 20e-6
+
+
+def _is_number(value) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+
+
+def _check_range(name: str, value, low: float, high: float) -> None:
+    if not _is_number(value) or not low <= value <= high:
+        raise ValueError(f"{name} must be a number in [{low}, {high}], got {value!r}")
+
+
+@dataclass(frozen=True)
+class LocaliserConfig:
+    """Configuration of the per-frame cue estimation.
+
+    Attributes
+    ----------
+    fs : float
+        Sampling rate, Hz, at least 8000.
+    head_radius_m, speed_of_sound_m_s : float
+        The spherical-head model inverted (must match the synthesis or the real head).
+    itd_model : str
+        ``"woodworth"`` or ``"kuhn"``.
+    max_lag_s : float
+        GCC-PHAT lags searched, +-seconds, in [0.5 ms, 2 ms].
+    lag_points : int
+        Lag grid points over ``[-max_lag_s, max_lag_s]``, odd, in [33, 1025]; parabolic
+        interpolation refines between them.
+    band_hz : tuple[float, float]
+        Frequency band of the GCC-PHAT, Hz; the upper edge is tapered over its top 20 %.
+    max_sources : int
+        Most GCC-PHAT peaks (sources) per frame, in [1, 8].
+    min_peak : float
+        Smallest GCC-PHAT peak accepted (1 = one fully coherent source), in (0, 1).
+    relative_peak : float
+        A secondary peak must reach this fraction of the highest, in (0, 1].
+    ild_band_edges_hz : tuple[float, ...]
+        Edges of the ILD bands, Hz, increasing.
+    min_level_db_spl : float
+        Frames quieter than this (mean of both ears) give no estimate: silence.
+    noise_floor_s : float
+        Window of the noise-floor estimate (the minimum frame level over it), seconds.
+    noise_margin_db : float
+        A frame within this much of the noise floor is silence, once the window has seen
+        more than twice this much of level range (i.e. once a silence has been heard).
+    frame_s : float
+        Frame length the noise-floor window is counted in, seconds.
+    smoothing : float
+        Recursive averaging of the GCC-PHAT function over frames, ``r <- s r + (1 - s)
+        r_now``, in [0, 1): steadier peaks for simultaneous sources, at the price of a lag
+        of ``s / (1 - s)`` frames while the head turns.
+    """
+
+    fs: float = 16000.0
+    head_radius_m: float = bm.HEAD_RADIUS_M
+    speed_of_sound_m_s: float = bm.SPEED_OF_SOUND_M_S
+    itd_model: str = "woodworth"
+    max_lag_s: float = 1e-3
+    lag_points: int = 129
+    band_hz: tuple[float, float] = (100.0, 5000.0)
+    max_sources: int = 3
+    min_peak: float = 0.12
+    relative_peak: float = 0.25
+    ild_band_edges_hz: tuple[float, ...] = (1000.0, 1600.0, 2500.0, 4000.0, 6300.0)
+    min_level_db_spl: float = 0.0
+    noise_floor_s: float = 5.0
+    noise_margin_db: float = 3.0
+    frame_s: float = 0.02
+    smoothing: float = 0.5
+
+    def __post_init__(self):
+        if not _is_number(self.fs) or not math.isfinite(self.fs) or self.fs < 8000.0:
+            raise ValueError(f"fs must be at least 8000 Hz, got {self.fs!r}")
+        _check_range("head_radius_m", self.head_radius_m, 0.03, 0.3)
+        _check_range("speed_of_sound_m_s", self.speed_of_sound_m_s, 200.0, 2000.0)
+        if self.itd_model not in bm.ITD_MODELS:
+            raise ValueError(f"itd_model must be one of {bm.ITD_MODELS}, got {self.itd_model!r}")
+        _check_range("max_lag_s", self.max_lag_s, 0.5e-3, 2e-3)
+        if (isinstance(self.lag_points, bool) or not isinstance(self.lag_points, (int, np.integer))
+                or not 33 <= self.lag_points <= 1025 or self.lag_points % 2 == 0):
+            raise ValueError(f"lag_points must be an odd integer in [33, 1025], got {self.lag_points!r}")
+        low, high = self.band_hz
+        if not (_is_number(low) and _is_number(high) and 0.0 <= low < high <= self.fs / 2):
+            raise ValueError(f"band_hz must be (low, high) with 0 <= low < high <= fs/2, "
+                             f"got {self.band_hz!r}")
+        if (isinstance(self.max_sources, bool) or not isinstance(self.max_sources, (int, np.integer))
+                or not 1 <= self.max_sources <= 8):
+            raise ValueError(f"max_sources must be an integer in [1, 8], got {self.max_sources!r}")
+        if not _is_number(self.min_peak) or not 0.0 < self.min_peak < 1.0:
+            raise ValueError(f"min_peak must be in (0, 1), got {self.min_peak!r}")
+        if not _is_number(self.relative_peak) or not 0.0 < self.relative_peak <= 1.0:
+            raise ValueError(f"relative_peak must be in (0, 1], got {self.relative_peak!r}")
+        edges = np.asarray(self.ild_band_edges_hz, dtype=float)
+        if edges.ndim != 1 or edges.size < 2 or np.any(np.diff(edges) <= 0) or edges[0] <= 0 \
+                or edges[-1] > self.fs / 2:
+            raise ValueError("ild_band_edges_hz must be at least two increasing frequencies in "
+                             f"(0, fs/2], got {self.ild_band_edges_hz!r}")
+        _check_range("min_level_db_spl", self.min_level_db_spl, -100.0, 100.0)
+        _check_range("noise_floor_s", self.noise_floor_s, 0.0, 600.0)
+        _check_range("noise_margin_db", self.noise_margin_db, 0.0, 40.0)
+        _check_range("frame_s", self.frame_s, 1e-3, 1.0)
+        if not _is_number(self.smoothing) or not 0.0 <= self.smoothing < 1.0:
+            raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing!r}")
+
+
+@dataclass(frozen=True)
+class TrackerConfig:
+    """Configuration of the Kalman tracking of world azimuths.
+
+    Attributes
+    ----------
+    frame_s : float
+        Time between updates, seconds.
+    itd_noise_s : float
+        Standard deviation of a per-frame ITD estimate of a fully coherent source, seconds;
+        divided by the GCC-PHAT peak height for weaker ones.
+    acceleration_noise : float
+        Standard deviation of the azimuthal acceleration of a source, rad/s^2 (process
+        noise, discrete white-noise acceleration model).
+    rate_decay_s : float
+        Time constant with which the estimated rate relaxes to zero, seconds (so that a
+        silent track stays put).
+    gate : float
+        Gate on the normalised innovation, standard deviations.
+    confirm_hits : int
+        Updates a new track needs within its first ``confirm_window`` frames to be
+        confirmed (reported); otherwise it is dropped.
+    confirm_window : int
+        Frames.
+    max_silence_s : float
+        A confirmed track without update for longer than this is deleted, seconds.
+    front_back_llr : float
+        Log-likelihood ratio at which one front/back hypothesis is dropped.
+    llr_memory_s : float
+        Time constant of the leaky sum of log-likelihood ratios, seconds.
+    merge_distance : float
+        Confirmed tracks closer than this (radians) are merged into the older one.
+    """
+
+    frame_s: float = 0.02
+    itd_noise_s: float = 6e-6
+    acceleration_noise: float = 3.0
+    rate_decay_s: float = 0.5
+    gate: float = 4.0
+    confirm_hits: int = 3
+    confirm_window: int = 5
+    max_silence_s: float = 5.0
+    front_back_llr: float = 12.0
+    llr_memory_s: float = 4.0
+    merge_distance: float = float(np.deg2rad(4.0))
+
+    def __post_init__(self):
+        _check_range("frame_s", self.frame_s, 1e-3, 1.0)
+        _check_range("itd_noise_s", self.itd_noise_s, 1e-7, 1e-3)
+        _check_range("acceleration_noise", self.acceleration_noise, 1e-3, 100.0)
+        _check_range("rate_decay_s", self.rate_decay_s, 1e-3, 100.0)
+        _check_range("gate", self.gate, 1.0, 20.0)
+        for name in ("confirm_hits", "confirm_window"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= 100:
+                raise ValueError(f"{name} must be an integer in [1, 100], got {value!r}")
+        if self.confirm_hits > self.confirm_window:
+            raise ValueError("confirm_hits must not exceed confirm_window, "
+                             f"got {self.confirm_hits} > {self.confirm_window}")
+        _check_range("max_silence_s", self.max_silence_s, 0.0, 3600.0)
+        _check_range("front_back_llr", self.front_back_llr, 0.5, 1000.0)
+        _check_range("llr_memory_s", self.llr_memory_s, 0.05, 3600.0)
+        _check_range("merge_distance", self.merge_distance, 0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class FrameEstimate:
+    """The cues of one frame, before tracking.
+
+    Attributes
+    ----------
+    itd_s : np.ndarray
+        ITD ``t_right - t_left`` of each detected source, seconds, shape ``(K,)``, strongest
+        first; ``K = 0`` in silence.
+    lateral : np.ndarray
+        Lateral angle from the ITD, radians, ``(K,)`` (+ = left).
+    strength : np.ndarray
+        GCC-PHAT peak heights, ``(K,)``, in (0, 1].
+    ild_db : np.ndarray
+        ILD left over right per band, dB, ``(B,)``; NaN in silence.
+    lateral_ild : float
+        Lateral angle from the band ILDs (median over bands), radians; NaN in silence or
+        when more than one source is detected.
+    level_db_spl : float
+        Frame level, mean of both ears, dB SPL (-inf for digital silence).
+    noise_floor_db_spl : float
+        Current noise-floor estimate, dB SPL.
+    """
+
+    itd_s: np.ndarray
+    lateral: np.ndarray
+    strength: np.ndarray
+    ild_db: np.ndarray
+    lateral_ild: float
+    level_db_spl: float
+    noise_floor_db_spl: float = -math.inf
+
+
+@dataclass(frozen=True)
+class Track:
+    """One tracked source, as reported for a frame.
+
+    Attributes
+    ----------
+    id : int
+        Stable identifier (1, 2, ... in order of confirmation).
+    azimuth_world : float
+        World azimuth, radians, in ``[-pi, pi)``, counter-clockwise from +x.
+    variance : float
+        Variance of the azimuth, rad^2.
+    rate : float
+        Azimuthal rate, rad/s.
+    active : bool
+        Whether a measurement was assigned to the track in this frame.
+    front_back_resolved : bool
+        Whether a head turn has settled which side of the interaural axis it is on.
+    age_s : float
+        Time since the track was born, seconds.
+    silent_s : float
+        Time since its last measurement, seconds.
+    """
+
+    id: int
+    azimuth_world: float
+    variance: float
+    rate: float
+    active: bool
+    front_back_resolved: bool
+    age_s: float
+    silent_s: float
+
+    @property
+    def azimuth_world_deg(self) -> float:
+        """World azimuth in degrees (for display)."""
+        return float(np.rad2deg(self.azimuth_world))
+
+
+@dataclass(frozen=True)
+class LocalisationFrame:
+    """The expert's output for one frame: confirmed tracks and the raw cues."""
+
+    tracks: tuple[Track, ...]
+    estimate: FrameEstimate
+
+
+@functools.lru_cache(maxsize=64)
+def _estimation_plan(cfg: LocaliserConfig, n: int, lags_bytes: bytes) -> tuple:
+    """FFT size, band bins, GCC steering matrix, window and ILD tables for frames of ``n``."""
+    lags = np.frombuffer(lags_bytes)
+    n_fft = 1 << int(math.ceil(math.log2(n + int(math.ceil(cfg.max_lag_s * cfg.fs)) + 1)))
+    freqs = np.fft.rfftfreq(n_fft, 1.0 / cfg.fs)
+    low, high = cfg.band_hz
+    band = np.flatnonzero((freqs >= low) & (freqs <= high) & (freqs > 0))
+    f_band = freqs[band]
+    taper_start = high - 0.2 * (high - low)
+    weight = np.where(f_band <= taper_start, 1.0,
+                      0.5 + 0.5 * np.cos(np.pi * (f_band - taper_start) / (high - taper_start)))
+    # r(tau) = sum_k w_k Re(G_k exp(-j omega_k tau)) / sum_k w_k (peak at tau = ITD)
+    steering = weight[:, None] * np.exp(-2j * np.pi * f_band[:, None] * lags[None, :])
+    steering /= weight.sum()
+    window = np.hanning(n + 2)[1:-1]
+    edges = np.asarray(cfg.ild_band_edges_hz)
+    ild_bins = [np.flatnonzero((freqs >= lo) & (freqs < hi)) for lo, hi in zip(edges[:-1], edges[1:])]
+    ild_bins = [b for b in ild_bins if b.size]
+    # model ILD per band on a lateral grid (flat source spectrum within a band)
+    lateral_grid = np.linspace(-np.pi / 2, np.pi / 2, 721)
+    tables = []
+    for bins in ild_bins:
+        inc_left, inc_right = bm.ear_incidence(lateral_grid)
+        g_left = bm.head_shadow_gain(freqs[bins], bm.head_shadow_alpha(inc_left),
+                                     cfg.head_radius_m, cfg.speed_of_sound_m_s)
+        g_right = bm.head_shadow_gain(freqs[bins], bm.head_shadow_alpha(inc_right),
+                                      cfg.head_radius_m, cfg.speed_of_sound_m_s)
+        # ILD_b = 10 log10(sum |H_L|^2 / sum |H_R|^2)
+        model = 10.0 * np.log10((g_left**2).sum(axis=1) / (g_right**2).sum(axis=1))
+        peak = int(np.argmax(model))  # monotonic on [-lateral_peak, lateral_peak]
+        mirror = lateral_grid.size - 1 - peak
+        tables.append((model[mirror:peak + 1], lateral_grid[mirror:peak + 1]))
+    return n_fft, band, steering, window, ild_bins, tables
+
+
+class CueEstimator:
+    """Per-frame ITD (GCC-PHAT) and ILD estimation, inverted to lateral angles.
+
+    Parameters
+    ----------
+    config : LocaliserConfig
+
+    Notes
+    -----
+    With ``X_L``, ``X_R`` the spectra of the Hann-windowed frame, the whitened
+    cross-spectrum is ``G = X_L X_R^* / |X_L X_R^*|`` and the GCC-PHAT at ITD ``tau`` is
+    ``r(tau) = sum_k w_k Re(G_k exp(-j omega_k tau)) / sum_k w_k`` over the band's bins
+    (``w_k`` the band taper): 1 at the ITD of a single coherent source. It is evaluated on
+    ``lag_points`` ITDs by one matrix product, and each local maximum is refined by a
+    parabola through it and its neighbours.
+
+    References
+    ----------
+    Knapp & Carter (1976); Woodworth (1938); Brown & Duda (1998).
+    """
+
+    def __init__(self, config: LocaliserConfig | None = None):
+        self.config = config if config is not None else LocaliserConfig()
+        self._plans: dict[int, tuple] = {}
+        cfg = self.config
+        self.lags = np.linspace(-cfg.max_lag_s, cfg.max_lag_s, cfg.lag_points)
+        self.max_itd = bm.max_itd(cfg.itd_model, cfg.head_radius_m, cfg.speed_of_sound_m_s)
+        self._levels = np.full(max(1, int(round(cfg.noise_floor_s / cfg.frame_s))), np.nan)
+        self._level_index = 0
+        self._correlation: np.ndarray | None = None
+
+    def _plan(self, n: int) -> tuple:
+        plan = self._plans.get(n)
+        if plan is None:
+            plan = _estimation_plan(self.config, n, self.lags.tobytes())
+            self._plans[n] = plan
+        return plan
+
+    def estimate(self, ear_signals) -> FrameEstimate:
+        """Estimate the cues of one frame.
+
+        Parameters
+        ----------
+        ear_signals : array_like
+            Pressure at the ears, pascals, shape ``(2, n)``, index 0 the left ear, ``n >= 32``.
+
+        Returns
+        -------
+        FrameEstimate
+
+        Raises
+        ------
+        ValueError
+            On a wrong shape or NaN or infinite samples.
+        """
+        cfg = self.config
+        x = np.asarray(ear_signals, dtype=float)
+        if x.ndim != 2 or x.shape[0] != 2 or x.shape[1] < 32:
+            raise ValueError(f"ear_signals must have shape (2, n) with n >= 32, got {x.shape}")
+        if not np.all(np.isfinite(x)):
+            raise ValueError("ear_signals contains NaN or infinite samples")
+        n_fft, band, steering, window, ild_bins, tables = self._plan(x.shape[1])
+        power = float(np.mean(x * x))
+        level = 10.0 * math.log10(power / _P_REF_PA**2) if power > 0.0 else -math.inf
+        empty = np.zeros(0)
+        floor = self._noise_floor(level)
+        if level < cfg.min_level_db_spl or level < floor + cfg.noise_margin_db:
+            return FrameEstimate(empty, empty, empty, np.full(len(ild_bins), np.nan), math.nan,
+                                 level, floor)
+        spectra = np.fft.rfft(x * window, n_fft, axis=-1)
+        cross = spectra[0, band] * np.conj(spectra[1, band])
+        magnitude = np.abs(cross)
+        tiny = 1e-30 * (magnitude.max() + 1e-300)
+        # G = X_L X_R^* / |X_L X_R^*|
+        whitened = cross / np.maximum(magnitude, tiny)
+        correlation = (whitened @ steering).real
+        if cfg.smoothing > 0.0:
+            if self._correlation is not None and self._correlation.shape == correlation.shape:
+                # r <- s r + (1 - s) r_now
+                correlation = cfg.smoothing * self._correlation + (1.0 - cfg.smoothing) * correlation
+            self._correlation = correlation
+        itd, strength = self._peaks(correlation)
+        lateral = bm.lateral_from_itd(itd, cfg.itd_model, cfg.head_radius_m, cfg.speed_of_sound_m_s)
+        power_spectra = (spectra * np.conj(spectra)).real
+        ild = np.empty(len(ild_bins))
+        lateral_bands = np.empty(len(ild_bins))
+        for b, (bins, (model, grid)) in enumerate(zip(ild_bins, tables)):
+            left, right = power_spectra[0, bins].sum(), power_spectra[1, bins].sum()
+            if left <= 0.0 or right <= 0.0:
+                ild[b] = lateral_bands[b] = np.nan
+                continue
+            ild[b] = 10.0 * math.log10(left / right)  # ILD_b = 10 log10(E_L / E_R)
+            lateral_bands[b] = np.interp(ild[b], model, grid)
+        valid = lateral_bands[np.isfinite(lateral_bands)]
+        lateral_ild = float(np.median(valid)) if itd.size == 1 and valid.size else math.nan
+        return FrameEstimate(itd, lateral, strength, ild, lateral_ild, level, floor)
+
+    def _noise_floor(self, level: float) -> float:
+        """Minimum frame level over the window, once the window spans a level range of more
+        than twice the margin (otherwise ``-inf``: no silence heard yet); dB SPL."""
+        self._levels[self._level_index] = level if math.isfinite(level) else np.nan
+        self._level_index = (self._level_index + 1) % self._levels.size
+        seen = self._levels[np.isfinite(self._levels)]
+        if seen.size < 2:
+            return -math.inf
+        low, high = float(seen.min()), float(seen.max())
+        return low if high - low > 2.0 * self.config.noise_margin_db else -math.inf
+
+    def _peaks(self, correlation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        cfg = self.config
+        inner = correlation[1:-1]
+        is_peak = (inner > correlation[:-2]) & (inner >= correlation[2:]) & (inner >= cfg.min_peak)
+        candidates = np.flatnonzero(is_peak) + 1
+        if candidates.size == 0:
+            return np.zeros(0), np.zeros(0)
+        heights = correlation[candidates]
+        order = np.argsort(heights)[::-1]
+        candidates = candidates[order]
+        heights = heights[order]
+        keep = heights >= cfg.relative_peak * heights[0]
+        candidates = candidates[keep][:cfg.max_sources]
+        y0, y1, y2 = correlation[candidates - 1], correlation[candidates], correlation[candidates + 1]
+        curvature = y0 - 2.0 * y1 + y2
+        # parabola vertex: delta = (y0 - y2) / (2 (y0 - 2 y1 + y2))
+        delta = np.where(curvature < 0.0, 0.5 * (y0 - y2) / np.where(curvature < 0, curvature, -1.0), 0.0)
+        step = self.lags[1] - self.lags[0]
+        itd = self.lags[candidates] + delta * step
+        peak_height = y1 - 0.25 * (y0 - y2) * delta  # parabola value at its vertex
+        itd = np.clip(itd, -self.max_itd, self.max_itd)
+        return itd, np.clip(peak_height, 0.0, 1.0)
+
+
+@dataclass
+class _Hypothesis:
+    kf: KalmanFilter
+    log_likelihood: float = 0.0
+
+
+@dataclass
+class _TrackState:
+    hypotheses: list[_Hypothesis]
+    born_frame: int
+    last_update_frame: int
+    hits: int = 1
+    id: int = 0
+    llr: float = 0.0
+    resolved: bool = False
+    active: bool = True
+    history: list = field(default_factory=list)
+
+    @property
+    def kf(self) -> KalmanFilter:
+        return self.hypotheses[0].kf
+
+
+class AzimuthTracker:
+    """Kalman tracking of world azimuths from lateral angles and the head's yaw.
+
+    Parameters
+    ----------
+    config : TrackerConfig
+    head_radius_m, speed_of_sound_m_s : float
+        The head model (for the measurement variance of a lateral angle).
+    itd_model : str
+
+    Notes
+    -----
+    Each hypothesis is a filterpy :class:`~filterpy.kalman.KalmanFilter` with state
+    ``[azimuth, rate]``, ``F = [[1, dt], [0, exp(-dt / rate_decay_s)]]``, discrete
+    white-noise acceleration ``Q`` and ``H = [1, 0]``. A lateral angle ``theta`` measured
+    at head yaw ``psi`` gives the candidates ``psi + theta`` (front) and ``psi + pi -
+    theta`` (back); each hypothesis is updated with the candidate nearer to its prediction,
+    the innovation wrapped to ``[-pi, pi)``. The measurement variance follows from the ITD
+    noise through the slope of Woodworth's formula, ``sigma_theta = sigma_ITD / ((a/c)(1 +
+    cos theta))``.
+
+    References
+    ----------
+    Bar-Shalom, Li & Kirubarajan (2001); Wightman & Kistler (1999).
+    """
+
+    def __init__(self, config: TrackerConfig | None = None,
+                 head_radius_m: float = bm.HEAD_RADIUS_M,
+                 speed_of_sound_m_s: float = bm.SPEED_OF_SOUND_M_S, itd_model: str = "woodworth"):
+        self.config = config if config is not None else TrackerConfig()
+        cfg = self.config
+        self.head_radius_m = head_radius_m
+        self.speed_of_sound_m_s = speed_of_sound_m_s
+        self.itd_model = itd_model
+        dt = cfg.frame_s
+        self._F = np.array([[1.0, dt], [0.0, math.exp(-dt / cfg.rate_decay_s)]])
+        self._Q = Q_discrete_white_noise(dim=2, dt=dt, var=cfg.acceleration_noise**2)
+        self._H = np.array([[1.0, 0.0]])
+        self._leak = math.exp(-dt / cfg.llr_memory_s)
+        self._tracks: list[_TrackState] = []
+        self._frame = 0
+        self._next_id = 1
+
+    def reset(self) -> None:
+        """Forget every track (ids start again at 1)."""
+        self._tracks = []
+        self._frame = 0
+        self._next_id = 1
+
+    def _new_filter(self, azimuth: float, variance: float) -> KalmanFilter:
+        kf = KalmanFilter(dim_x=2, dim_z=1)
+        kf.x = np.array([[azimuth], [0.0]])
+        kf.F = self._F
+        kf.Q = self._Q
+        kf.H = self._H
+        kf.P = np.diag([variance, np.deg2rad(30.0) ** 2])
+        return kf
+
+    def _lateral_variance(self, lateral: np.ndarray, strength: np.ndarray) -> np.ndarray:
+        cfg = self.config
+        sigma_itd = cfg.itd_noise_s / np.maximum(strength, 0.05)
+        if self.itd_model == "kuhn":
+            slope = 3.0 * self.head_radius_m / self.speed_of_sound_m_s * np.cos(lateral)
+        else:
+            # d ITD / d theta = (a/c)(1 + cos theta)
+            slope = self.head_radius_m / self.speed_of_sound_m_s * (1.0 + np.cos(lateral))
+        sigma = sigma_itd / np.maximum(slope, 0.05 * self.head_radius_m / self.speed_of_sound_m_s)
+        return np.minimum(sigma, np.deg2rad(20.0)) ** 2
+
+    @staticmethod
+    def _innovation(kf: KalmanFilter, candidates: np.ndarray) -> tuple[float, float]:
+        """(innovation, candidate) for the candidate nearer the filter's prediction."""
+        azimuth = kf.x[0, 0]
+        v = bm.wrap_angle(candidates - azimuth)
+        k = int(np.argmin(np.abs(v)))
+        return float(v[k]), float(candidates[k])
+
+    def update(self, lateral, strength, head_yaw: float) -> tuple[Track, ...]:
+        """Advance one frame: predict, associate, update, manage tracks.
+
+        Parameters
+        ----------
+        lateral : array_like
+            Lateral angles measured in this frame, radians, shape ``(K,)`` (``K = 0`` in
+            silence).
+        strength : array_like
+            Their GCC-PHAT peak heights, shape ``(K,)``, in (0, 1].
+        head_yaw : float
+            Head yaw during the frame, world radians.
+
+        Returns
+        -------
+        tuple[Track, ...]
+            The confirmed tracks, by id.
+        """
+        cfg = self.config
+        lateral = np.asarray(lateral, dtype=float).reshape(-1)
+        strength = np.asarray(strength, dtype=float).reshape(-1)
+        if lateral.shape != strength.shape:
+            raise ValueError(f"lateral and strength must have the same shape, got "
+                             f"{lateral.shape} and {strength.shape}")
+        if not _is_number(head_yaw) or not math.isfinite(head_yaw):
+            raise ValueError(f"head_yaw must be a finite number of radians, got {head_yaw!r}")
+        if not (np.all(np.isfinite(lateral)) and np.all(np.isfinite(strength))):
+            raise ValueError("lateral and strength must be finite")
+        self._frame += 1
+        for track in self._tracks:
+            for hypothesis in track.hypotheses:
+                hypothesis.kf.predict()
+            track.active = False
+        variances = self._lateral_variance(lateral, strength)
+        # candidates per measurement: front psi + theta, back psi + pi - theta
+        candidates = np.stack([head_yaw + lateral, head_yaw + np.pi - lateral], axis=1)
+        assigned = self._associate(candidates, variances)
+        for t, m in assigned:
+            self._correct(self._tracks[t], candidates[m], variances[m])
+        unassigned = sorted(set(range(lateral.size)) - {m for _, m in assigned},
+                            key=lambda m: -strength[m])
+        for m in unassigned:
+            self._tracks.append(_TrackState(
+                hypotheses=[_Hypothesis(self._new_filter(float(bm.wrap_angle(c)), variances[m]))
+                            for c in candidates[m]],
+                born_frame=self._frame, last_update_frame=self._frame))
+        self._manage()
+        return self.tracks()
+
+    def _associate(self, candidates: np.ndarray, variances: np.ndarray) -> list[tuple[int, int]]:
+        n_tracks, n_meas = len(self._tracks), candidates.shape[0]
+        if n_tracks == 0 or n_meas == 0:
+            return []
+        cost = np.full((n_tracks, n_meas), np.inf)
+        for t, track in enumerate(self._tracks):
+            for hypothesis in track.hypotheses:
+                kf = hypothesis.kf
+                innovation = bm.wrap_angle(candidates - kf.x[0, 0])  # (K, 2)
+                d2 = np.min(innovation**2, axis=1) / (kf.P[0, 0] + variances)
+                cost[t] = np.minimum(cost[t], d2)
+        gate2 = self.config.gate**2
+        allowed = cost < gate2
+        if not allowed.any():
+            return []
+        rows, cols = linear_sum_assignment(np.where(allowed, cost, 1e6 * gate2))
+        return [(int(t), int(m)) for t, m in zip(rows, cols) if allowed[t, m]]
+
+    def _correct(self, track: _TrackState, candidates: np.ndarray, variance: float) -> None:
+        R = np.array([[variance]])
+        for hypothesis in track.hypotheses:
+            kf = hypothesis.kf
+            innovation, _ = self._innovation(kf, candidates)
+            S = kf.P[0, 0] + variance
+            # log N(v; 0, S) up to a constant: -(v^2 / S + log S) / 2
+            hypothesis.log_likelihood = (self._leak * hypothesis.log_likelihood
+                                         - 0.5 * (innovation**2 / S + math.log(S)))
+            kf.update(np.array([[kf.x[0, 0] + innovation]]), R=R)
+            kf.x[0, 0] = float(bm.wrap_angle(kf.x[0, 0]))
+        if len(track.hypotheses) == 2:
+            a, b = track.hypotheses
+            track.llr = b.log_likelihood - a.log_likelihood
+            if abs(track.llr) >= self.config.front_back_llr:
+                winner = b if track.llr > 0 else a
+                track.hypotheses = [winner]
+                track.resolved = True
+        track.hits += 1
+        track.last_update_frame = self._frame
+        track.active = True
+
+    def _manage(self) -> None:
+        cfg = self.config
+        kept = []
+        max_silent = cfg.max_silence_s / cfg.frame_s
+        for track in self._tracks:
+            age = self._frame - track.born_frame
+            if track.id == 0:
+                if track.hits >= cfg.confirm_hits:
+                    track.id = self._next_id
+                    self._next_id += 1
+                elif age >= cfg.confirm_window or self._frame - track.last_update_frame >= 2:
+                    continue
+            elif self._frame - track.last_update_frame > max_silent:
+                continue
+            kept.append(track)
+        # merge confirmed tracks that have converged onto one source
+        kept.sort(key=lambda track: (track.id == 0, track.born_frame))
+        merged: list[_TrackState] = []
+        for track in kept:
+            duplicate = any(
+                other.id and track.id and abs(float(bm.wrap_angle(track.kf.x[0, 0] - other.kf.x[0, 0])))
+                < cfg.merge_distance for other in merged)
+            if not duplicate:
+                merged.append(track)
+        self._tracks = merged
+
+    def tracks(self) -> tuple[Track, ...]:
+        """The confirmed tracks now, by id."""
+        dt = self.config.frame_s
+        out = []
+        for track in sorted((t for t in self._tracks if t.id), key=lambda t: t.id):
+            kf = track.kf
+            out.append(Track(id=track.id, azimuth_world=float(bm.wrap_angle(kf.x[0, 0])),
+                             variance=float(kf.P[0, 0]), rate=float(kf.x[1, 0]),
+                             active=track.active, front_back_resolved=track.resolved,
+                             age_s=(self._frame - track.born_frame) * dt,
+                             silent_s=(self._frame - track.last_update_frame) * dt))
+        return tuple(out)
+
+
+class LocalisationExpert:
+    """The localisation expert: ear signals and head yaw in, tracked world azimuths out.
+
+    Parameters
+    ----------
+    config : LocaliserConfig, optional
+    tracker : TrackerConfig, optional
+
+    Examples
+    --------
+    Once per 20 ms frame, with the ear signals ``(2, n)`` and the head yaw (radians)::
+
+        expert = LocalisationExpert(LocaliserConfig(fs=16000.0))
+        frame = expert.process(ear_signals, head_yaw)
+        for track in frame.tracks:
+            track.id, track.azimuth_world, track.variance, track.active
+    """
+
+    def __init__(self, config: LocaliserConfig | None = None, tracker: TrackerConfig | None = None):
+        self.config = config if config is not None else LocaliserConfig()
+        self.cues = CueEstimator(self.config)
+        self.tracker = AzimuthTracker(tracker, self.config.head_radius_m,
+                                      self.config.speed_of_sound_m_s, self.config.itd_model)
+
+    def process(self, ear_signals, head_yaw: float) -> LocalisationFrame:
+        """Estimate and track the sources of one frame.
+
+        Parameters
+        ----------
+        ear_signals : array_like
+            Pressure at the ears, pascals, shape ``(2, n)``, index 0 the left ear.
+        head_yaw : float
+            Head yaw during the frame, world radians (see
+            :func:`robot.binaural_model.head_yaw_from_rotation`).
+
+        Returns
+        -------
+        LocalisationFrame
+        """
+        if not _is_number(head_yaw) or not math.isfinite(head_yaw):
+            raise ValueError(f"head_yaw must be a finite number of radians, got {head_yaw!r}")
+        estimate = self.cues.estimate(ear_signals)
+        lateral, strength = estimate.lateral, estimate.strength
+        if lateral.size == 1 and math.isfinite(estimate.lateral_ild) \
+                and abs(estimate.lateral_ild) > np.deg2rad(30.0) and abs(lateral[0]) > np.deg2rad(30.0) \
+                and np.sign(estimate.lateral_ild) != np.sign(lateral[0]):
+            # the level difference contradicts the time difference: a spurious peak
+            lateral, strength = lateral[:0], strength[:0]
+        tracks = self.tracker.update(lateral, strength, float(head_yaw))
+        return LocalisationFrame(tracks, estimate)

@@ -1,0 +1,412 @@
+"""``dwmod localise-eval``: the localisation-accuracy suite.
+
+Renders short anechoic runs with :class:`sim.binaural.BinauralRenderer` and feeds them to
+:class:`robot.localisation.LocalisationExpert`, sweeping
+
+- the azimuth of the (first) source over the full circle (5 degree steps; 30 with
+  ``--quick``),
+- the SNR of each source against diffuse noise (0, 10, 20, 40 dB),
+- 1 to 3 simultaneous broadband sources (the others placed at random azimuths, at least
+  20 degrees apart in lateral angle from every other),
+- a still head versus a head that makes one 20 degree turn (left or right, alternately, at
+  100 degrees/s, starting 0.2 s into the run),
+
+and scores raw per-frame lateral angles (matched to the true ones) and tracked world
+azimuths (from 0.5 s on). It prints a table and writes, through :class:`sim.outputs.OutputDir`,
+``localisation.json`` (headline numbers and the full table), ``error_vs_azimuth.png`` and
+``front_back_confusion.png``.
+
+Definitions
+-----------
+- *Lateral error*: ``|theta_est - theta_true|`` of each matched GCC-PHAT peak, degrees.
+- *Tracked error*: ``|wrap(azimuth_track - azimuth_true)|`` of the track matched to each
+  source (Hungarian assignment), degrees; a source with no track within 30 degrees counts as
+  missed, not as an error.
+- *Front/back confusion*: at the end of the run, the source's track is nearer the mirror
+  image of the source about the head's interaural axis than the source itself. Sources
+  within 10 degrees of the axis (mirror within 20 degrees) are left out.
+
+The head is a pure-geometry yaw-only head at the origin (:func:`sim.binaural.yaw_head_pose`);
+the co-simulation passes the PyBullet poses to the same synthesis API.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from robot import binaural_model as bm
+from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfig
+from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
+from sim.errors import InputError
+from sim.outputs import OutputDir, atomic_write_text, check_writable
+from sim.sources import make_source
+
+#: Source level at 1 m, dB SPL, and distance from the head, metres.
+LEVEL_DB_SPL = 70.0
+DISTANCE_M = 1.5
+#: The head turn: amplitude (radians), speed (rad/s), start (seconds).
+TURN = float(np.deg2rad(20.0))
+TURN_SPEED = float(np.deg2rad(100.0))
+TURN_START_S = 0.2
+#: Tracked errors are scored from this time on, seconds.
+TRACK_FROM_S = 0.5
+#: A track farther than this from every source does not count as finding it, radians.
+MATCH_RADIUS = float(np.deg2rad(30.0))
+#: Sources this close to the interaural axis are left out of front/back scoring, radians.
+AXIS_MARGIN = float(np.deg2rad(10.0))
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One run of the suite.
+
+    Attributes
+    ----------
+    azimuths : tuple[float, ...]
+        World azimuths of the sources, radians.
+    snr_db : float
+        SNR of each source against the diffuse noise at the head, dB.
+    turn : int
+        0 for a still head, +1 or -1 for one turn to the left or right.
+    duration_s : float
+    fs : float
+    """
+
+    azimuths: tuple[float, ...]
+    snr_db: float
+    turn: int
+    duration_s: float = 1.0
+    fs: float = 16000.0
+
+
+def head_yaw_at(t: float, turn: int) -> float:
+    """Head yaw at time ``t`` (seconds) of a run, radians."""
+    if turn == 0 or t <= TURN_START_S:
+        return 0.0
+    return turn * min(TURN, TURN_SPEED * (t - TURN_START_S))
+
+
+def _lateral(azimuth_world, yaw) -> np.ndarray:
+    # theta = asin(sin(phi - psi))
+    return np.arcsin(np.sin(np.asarray(azimuth_world) - yaw))
+
+
+def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
+    """Render one trial, localise it frame by frame, and score it.
+
+    Parameters
+    ----------
+    trial : Trial
+    rng : np.random.Generator
+        Spawned into the sources' and the noise's streams.
+
+    Returns
+    -------
+    dict
+        ``raw_errors`` (degrees, per matched peak and frame), ``tracked_errors`` (degrees,
+        per source and frame from 0.5 s on), ``tracked_missed`` and ``tracked_total``
+        (source-frames), ``confusions`` and ``scored`` (front/back, per source at the end),
+        ``seconds`` (wall time of synthesis + localisation + tracking) and ``frames``.
+    """
+    streams = rng.spawn(len(trial.azimuths) + 1)
+    level_at_head = LEVEL_DB_SPL - 20.0 * math.log10(DISTANCE_M)
+    config = BinauralConfig(fs=trial.fs, snr_db=trial.snr_db, snr_reference_db_spl=level_at_head)
+    renderer = BinauralRenderer(len(trial.azimuths), config, streams[-1])
+    sources = [make_source("noise", trial.fs, LEVEL_DB_SPL, s) for s in streams[:-1]]
+    expert = LocalisationExpert(LocaliserConfig(fs=trial.fs), TrackerConfig(frame_s=config.frame_s))
+    azimuths = np.asarray(trial.azimuths, dtype=float)
+    positions = DISTANCE_M * np.stack([np.cos(azimuths), np.sin(azimuths), np.zeros_like(azimuths)],
+                                      axis=1)
+    n = config.frame_samples
+    n_frames = int(round(trial.duration_s / config.frame_s))
+    skip = 2  # the delay lines fill during the first frames
+    raw_errors: list[float] = []
+    tracked_errors: list[float] = []
+    missed = total = 0
+    seconds = 0.0
+    frame = None
+    yaw = 0.0
+    for k in range(n_frames):
+        t_end = (k + 1) * config.frame_s
+        yaw = head_yaw_at(t_end, trial.turn)
+        mics, rotation = yaw_head_pose(yaw)
+        signals = np.stack([s.next_frame(n) for s in sources])
+        start = time.perf_counter()
+        ears = renderer.render_frame(signals, positions, mics, rotation)
+        frame = expert.process(ears, head_yaw_at(t_end - config.frame_s / 2, trial.turn))
+        seconds += time.perf_counter() - start
+        if k < skip:
+            continue
+        truth = _lateral(azimuths, head_yaw_at(t_end - config.frame_s / 2, trial.turn))
+        estimated = frame.estimate.lateral
+        if estimated.size:
+            cost = np.abs(estimated[:, None] - truth[None, :])
+            rows, cols = linear_sum_assignment(cost)
+            raw_errors.extend(np.rad2deg(cost[rows, cols]).tolist())
+        if t_end >= TRACK_FROM_S:
+            errors, n_missed = _match_tracks(frame.tracks, azimuths)
+            tracked_errors.extend(errors)
+            missed += n_missed
+            total += azimuths.size
+    confusions = scored = 0
+    if frame is not None:
+        for azimuth in azimuths:
+            if abs(abs(_lateral(azimuth, yaw)) - np.pi / 2) < AXIS_MARGIN:
+                continue
+            scored += 1
+            mirror = 2.0 * yaw + np.pi - azimuth  # mirror about the interaural axis
+            if frame.tracks:
+                estimates = np.array([tr.azimuth_world for tr in frame.tracks])
+                nearest = estimates[np.argmin(np.minimum(np.abs(bm.wrap_angle(estimates - azimuth)),
+                                                         np.abs(bm.wrap_angle(estimates - mirror))))]
+                if abs(bm.wrap_angle(nearest - mirror)) < abs(bm.wrap_angle(nearest - azimuth)):
+                    confusions += 1
+    return {"raw_errors": raw_errors, "tracked_errors": tracked_errors, "tracked_missed": missed,
+            "tracked_total": total, "confusions": confusions, "scored": scored,
+            "seconds": seconds, "frames": n_frames}
+
+
+def _match_tracks(tracks, azimuths: np.ndarray) -> tuple[list[float], int]:
+    if not tracks:
+        return [], azimuths.size
+    estimates = np.array([tr.azimuth_world for tr in tracks])
+    cost = np.abs(bm.wrap_angle(estimates[:, None] - azimuths[None, :]))
+    rows, cols = linear_sum_assignment(cost)
+    errors = [float(np.rad2deg(cost[r, c])) for r, c in zip(rows, cols) if cost[r, c] <= MATCH_RADIUS]
+    return errors, azimuths.size - len(errors)
+
+
+def _other_azimuths(first: float, count: int, rng: np.random.Generator) -> list[float]:
+    """``count`` more azimuths, each >= 20 degrees in lateral angle from all the others."""
+    chosen = [first]
+    separation = np.deg2rad(20.0)
+    while len(chosen) < count + 1:
+        candidate = float(rng.uniform(-np.pi, np.pi))
+        if np.all(np.abs(_lateral(candidate, 0.0) - _lateral(np.array(chosen), 0.0)) >= separation):
+            chosen.append(candidate)
+    return chosen[1:]
+
+
+def _rms(values) -> float:
+    values = np.asarray(values, dtype=float)
+    return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
+
+
+def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
+    """Run the whole sweep; return the table rows and the headline numbers.
+
+    Parameters
+    ----------
+    quick : bool
+        30 degree azimuth steps, SNR 0/10/20 dB, 1 and 3 sources, 0.8 s runs.
+    seed : int
+        Seed of the whole suite (one ``SeedSequence``, spawned per trial).
+    progress : callable, optional
+        Called with ``(done, total)`` after each trial.
+
+    Returns
+    -------
+    dict
+        ``{"rows": [...], "summary": {...}, "per_azimuth": {...}}``.
+    """
+    step_deg = 30 if quick else 5
+    snrs = (0.0, 10.0, 20.0) if quick else (0.0, 10.0, 20.0, 40.0)
+    counts = (1, 3) if quick else (1, 2, 3)
+    duration = 0.8 if quick else 1.0
+    azimuths_deg = np.arange(-180, 180, step_deg)
+    conditions = [(c, snr, turn) for c in counts for snr in snrs for turn in (False, True)]
+    total = len(conditions) * azimuths_deg.size
+    root = np.random.SeedSequence(seed)
+    trial_seeds = iter(root.spawn(total))
+    rows = []
+    per_azimuth: dict[str, list] = {}
+    seconds = frames = 0.0
+    seconds_three = frames_three = 0.0
+    done = 0
+    for count, snr, turn in conditions:
+        raw, tracked, errors_by_azimuth = [], [], []
+        missed = tracked_total = confusions = scored = 0
+        for i, az_deg in enumerate(azimuths_deg):
+            rng = np.random.default_rng(next(trial_seeds))
+            first = float(np.deg2rad(az_deg))
+            azimuths = (first, *_other_azimuths(first, count - 1, rng))
+            direction = (1 if i % 2 == 0 else -1) if turn else 0
+            result = run_trial(Trial(azimuths, snr, direction, duration), rng)
+            raw += result["raw_errors"]
+            tracked += result["tracked_errors"]
+            missed += result["tracked_missed"]
+            tracked_total += result["tracked_total"]
+            confusions += result["confusions"]
+            scored += result["scored"]
+            errors_by_azimuth.append(_rms(result["raw_errors"]))
+            seconds += result["seconds"]
+            frames += result["frames"]
+            if count == 3:
+                seconds_three += result["seconds"]
+                frames_three += result["frames"]
+            done += 1
+            if progress is not None:
+                progress(done, total)
+        rows.append({
+            "sources": count, "snr_db": snr, "head": "turn" if turn else "static",
+            "raw_lateral_rms_deg": _rms(raw),
+            "raw_lateral_p95_deg": float(np.percentile(raw, 95)) if raw else math.nan,
+            "tracked_rms_deg": _rms(tracked),
+            "tracked_found": 1.0 - missed / tracked_total if tracked_total else math.nan,
+            "front_back_confusion": confusions / scored if scored else math.nan,
+        })
+        if count == 1 and not turn:
+            per_azimuth[f"snr{snr:g}"] = errors_by_azimuth
+
+    def pick(count, snr, head, key):
+        for row in rows:
+            if row["sources"] == count and row["snr_db"] == snr and row["head"] == head:
+                return row[key]
+        return math.nan
+
+    def confusion(head):
+        values = [r["front_back_confusion"] for r in rows if r["sources"] == 1 and r["head"] == head]
+        return float(np.mean(values))
+
+    summary = {
+        "single_source_snr20_rms_deg": pick(1, 20.0, "static", "raw_lateral_rms_deg"),
+        "single_source_snr0_rms_deg": pick(1, 0.0, "static", "raw_lateral_rms_deg"),
+        "single_source_snr20_tracked_rms_deg": pick(1, 20.0, "turn", "tracked_rms_deg"),
+        "front_back_confusion_static": confusion("static"),
+        "front_back_confusion_with_turn": confusion("turn"),
+        "three_sources_snr10_rms_deg": pick(3, 10.0, "turn", "tracked_rms_deg"),
+        "three_sources_snr10_found": pick(3, 10.0, "turn", "tracked_found"),
+        "three_sources_snr10_raw_lateral_rms_deg": pick(3, 10.0, "static", "raw_lateral_rms_deg"),
+        "track_survives_2s_silence": silence_survival(),
+        "ms_per_frame": 1e3 * seconds / frames,
+        "ms_per_frame_three_sources": 1e3 * seconds_three / frames_three if frames_three else math.nan,
+        "azimuth_step_deg": step_deg,
+        "quick": quick,
+        "seed": seed,
+    }
+    return {"summary": summary, "rows": rows, "per_azimuth": per_azimuth,
+            "azimuths_deg": azimuths_deg.tolist()}
+
+
+def silence_survival(fs: float = 16000.0, seed: int = 0) -> bool:
+    """A source sounds for 0.6 s, is silent for 2 s, sounds again: is its track kept?
+
+    True when the same track id is reported before the silence, through all of it, and
+    after it, within 5 degrees of the source.
+    """
+    rng = np.random.default_rng(seed)
+    streams = rng.spawn(2)
+    level_at_head = LEVEL_DB_SPL - 20.0 * math.log10(DISTANCE_M)
+    config = BinauralConfig(fs=fs, snr_db=20.0, snr_reference_db_spl=level_at_head)
+    renderer = BinauralRenderer(1, config, streams[1])
+    source = make_source("noise", fs, LEVEL_DB_SPL, streams[0])
+    expert = LocalisationExpert(LocaliserConfig(fs=fs), TrackerConfig(frame_s=config.frame_s))
+    azimuth = np.deg2rad(40.0)
+    position = DISTANCE_M * np.array([[math.cos(azimuth), math.sin(azimuth), 0.0]])
+    mics, rotation = yaw_head_pose(0.0)
+    ids = []
+    n = config.frame_samples
+    for k in range(int(3.2 / config.frame_s)):
+        t = k * config.frame_s
+        active = not 0.6 <= t < 2.6
+        ears = renderer.render_frame(source.next_frame(n)[None], position, mics, rotation,
+                                     active=np.array([active]))
+        tracks = expert.process(ears, 0.0).tracks
+        if t >= 0.3:
+            near = [tr.id for tr in tracks
+                    if abs(bm.wrap_angle(tr.azimuth_world - azimuth)) < np.deg2rad(5.0)]
+            ids.append(near[0] if near else None)
+    return len(ids) > 0 and all(i is not None for i in ids) and len(set(ids)) == 1
+
+
+def format_table(rows: list[dict]) -> str:
+    """The table as fixed-width text."""
+    header = (f"{'sources':>7} {'SNR dB':>6} {'head':>6} {'raw lat RMS':>11} {'raw p95':>8} "
+              f"{'tracked RMS':>11} {'found':>6} {'front/back':>10}")
+    lines = [header, "-" * len(header)]
+    for r in rows:
+        lines.append(f"{r['sources']:>7d} {r['snr_db']:>6.0f} {r['head']:>6} "
+                     f"{r['raw_lateral_rms_deg']:>10.2f}° {r['raw_lateral_p95_deg']:>7.2f}° "
+                     f"{r['tracked_rms_deg']:>10.2f}° {r['tracked_found']:>6.1%} "
+                     f"{r['front_back_confusion']:>10.1%}")
+    return "\n".join(lines)
+
+
+def _plot(result: dict, out: OutputDir) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    from matplotlib import pyplot as plt
+
+    azimuths = np.asarray(result["azimuths_deg"])
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for label, errors in result["per_azimuth"].items():
+        ax.plot(azimuths, errors, marker=".", label=label.replace("snr", "SNR ") + " dB")
+    ax.set_xlabel("source azimuth (degrees, +90 = left)")
+    ax.set_ylabel("raw lateral RMS error (degrees)")
+    ax.set_title("One broadband source, per-frame GCC-PHAT")
+    ax.set_yscale("log")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out.path("error_vs_azimuth.png"), dpi=120)
+    plt.close(fig)
+
+    rows = result["rows"]
+    fig, ax = plt.subplots(figsize=(7, 4))
+    labels = sorted({(r["sources"], r["snr_db"]) for r in rows})
+    x = np.arange(len(labels))
+    for offset, head in ((-0.2, "static"), (0.2, "turn")):
+        values = [next(r["front_back_confusion"] for r in rows
+                       if (r["sources"], r["snr_db"]) == lab and r["head"] == head) for lab in labels]
+        ax.bar(x + offset, np.asarray(values) * 100, width=0.4,
+               label="still head" if head == "static" else "one 20° turn")
+    ax.set_xticks(x, [f"{s} src\n{snr:g} dB" for s, snr in labels])
+    ax.set_ylabel("front/back confusions (%)")
+    ax.set_title("Front/back confusion of tracked azimuths")
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(out.path("front_back_confusion.png"), dpi=120)
+    plt.close(fig)
+
+
+def register(subparsers) -> None:
+    """Add the ``localise-eval`` sub-command."""
+    parser = subparsers.add_parser(
+        "localise-eval", help="localisation-accuracy suite (ITD/ILD synthesis, GCC-PHAT, Kalman)",
+        description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", default="runs/localise-eval",
+                        help="output folder (default: runs/localise-eval)")
+    parser.add_argument("--quick", action="store_true",
+                        help="coarse sweep that runs in a few seconds")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the suite (default 0)")
+    parser.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the suite, print the table, write the files."""
+    check_writable(args.out)
+    if args.seed < 0:
+        raise InputError("command line", "--seed", f"must be a non-negative integer, got {args.seed}")
+    start = time.perf_counter()
+    result = run_suite(args.quick, args.seed)
+    elapsed = time.perf_counter() - start
+    with OutputDir(args.out) as out:
+        atomic_write_text(out.path("localisation.json"),
+                          json.dumps({**result["summary"], "table": result["rows"],
+                                      "raw_rms_by_azimuth_deg": result["per_azimuth"],
+                                      "azimuths_deg": result["azimuths_deg"]}, indent=2) + "\n")
+        _plot(result, out)
+    print(format_table(result["rows"]))
+    print()
+    for key, value in result["summary"].items():
+        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+    print(f"wrote {args.out}/localisation.json, error_vs_azimuth.png, front_back_confusion.png "
+          f"({elapsed:.1f} s)")
+    return 0
