@@ -18,6 +18,7 @@ from sim.errors import InputError
 COMMAND_MODULES = (
     "sim.reproduce",
     "sim.localise_eval",
+    "sim.render",
 )
 
 

@@ -491,7 +491,9 @@ def _tongue_mesh(radius: float, height: float, segments: int = 10, rings: int = 
             angle = 2.0 * math.pi * k / segments
             vertices.append([radius * profile * math.cos(angle),
                              radius * profile * math.sin(angle), u * height])
-            normals.append([math.cos(angle), math.sin(angle), 0.2])
+            # normals point up, towards the overhead light: the flame is evenly bright,
+            # as if it gave light rather than took it
+            normals.append([0.0, 0.0, 1.0])
     vertices.append([0.0, 0.0, 0.0])
     normals.append([0.0, 0.0, -1.0])
     indices = []
