@@ -19,6 +19,11 @@ at 1 m into the pressure at the two ears, from where the sources and the microph
    isotropic field, at a set SNR.
 
 Head turns and moving sources therefore change the cues continuously, without clicks.
+
+Known limit: third-order Lagrange interpolation is flat within 0.2 dB, with phase-delay
+errors under 0.004 samples, below ``fs / 4``; between ``fs / 4`` and ``fs / 2`` it droops
+by up to 2 dB depending on the fractional part of the delay (which then differs between
+the ears and as a source moves). Render at 32 kHz or more where the top octave matters.
 Optionally a measured HRIR set read from a SOFA file (:class:`SofaHead`, the ``sofa`` extra)
 replaces the spherical head.
 

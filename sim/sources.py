@@ -267,7 +267,7 @@ class Yelling(Talking):
     """A yelling voice: higher pitch, raised F1, longer syllables, harsher spectrum.
 
     The voiced signal is soft-clipped (``tanh``), which adds harmonics, and given a
-    first-difference high-frequency emphasis (+6 dB/octave above about 1.5 kHz).
+    first-difference high-frequency emphasis (+6 dB/octave above about 100 Hz).
     """
 
     kind = "yelling"
@@ -286,9 +286,9 @@ class Yelling(Talking):
     def _color(self, voiced: np.ndarray) -> np.ndarray:
         if self._clip_scale is None:
             self._clip_scale = 1.0 / max(float(np.std(voiced)), 1e-12)
-        harsh = np.tanh(2.0 * self._clip_scale * voiced)
-        # y[n] = x[n] - 0.7 x[n-1]: high-frequency emphasis
-        emphasised, self._emphasis_zi = sps.lfilter([1.0, -0.7], [1.0], harsh,
+        harsh = np.tanh(4.0 * self._clip_scale * voiced)
+        # y[n] = x[n] - 0.95 x[n-1]: high-frequency emphasis
+        emphasised, self._emphasis_zi = sps.lfilter([1.0, -0.95], [1.0], harsh,
                                                     zi=self._emphasis_zi)
         return emphasised
 
@@ -296,7 +296,7 @@ class Yelling(Talking):
 class Crackling(SoundSource):
     """Fire-like crackling: sparse impulses and bursts over coloured noise.
 
-    Single cracks arrive as a Poisson process (25 per second) with heavy-tailed (Pareto)
+    Single cracks arrive as a Poisson process (25 per second) with heavy-tailed (Pareto, shape 3.5)
     amplitudes; bursts of 5-20 cracks within 40-150 ms arrive at 1.5 per second. Each crack
     is a short (0.5-1 ms) decaying high-passed click. Underneath, brown-ish noise (white
     noise through a one-pole low-pass at 200 Hz) at about -15 dB re the cracks.
@@ -318,13 +318,13 @@ class Crackling(SoundSource):
         impulses = np.zeros(n)
         count = rng.poisson(25.0 * self.segment_s)
         where = rng.integers(0, n, count)
-        np.add.at(impulses, where, (rng.pareto(2.5, count) + 1.0) * rng.choice([-1.0, 1.0], count))
+        np.add.at(impulses, where, (rng.pareto(3.5, count) + 1.0) * rng.choice([-1.0, 1.0], count))
         for _ in range(rng.poisson(1.5 * self.segment_s)):
             start = int(rng.integers(0, n))
             length = int(rng.uniform(0.04, 0.15) * self.fs)
             k = int(rng.integers(5, 21))
             at = np.minimum(start + rng.integers(0, length, k), n - 1)
-            np.add.at(impulses, at, 0.7 * (rng.pareto(2.5, k) + 1.0) * rng.choice([-1.0, 1.0], k))
+            np.add.at(impulses, at, 0.7 * (rng.pareto(3.5, k) + 1.0) * rng.choice([-1.0, 1.0], k))
         # crack: y[n] = x[n] - x[n-1] + d y[n-1] (differentiated exponential decay)
         cracks, self._crack_zi = sps.lfilter([1.0, -1.0], [1.0, -self._decay], impulses,
                                              zi=self._crack_zi)

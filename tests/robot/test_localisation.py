@@ -1,0 +1,158 @@
+"""Localisation expert: model inversion, GCC-PHAT accuracy, tracking, front/back, silence."""
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from robot import binaural_model as bm
+from robot.localisation import (CueEstimator, LocalisationExpert, LocaliserConfig, TrackerConfig)
+from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
+from sim.sources import make_source
+
+FS = 16000.0
+N = 320
+
+
+@given(st.floats(-np.pi / 2, np.pi / 2))
+@settings(max_examples=200, deadline=None)
+def test_itd_inversion_round_trips(lateral):
+    for model in bm.ITD_MODELS:
+        itd = bm.itd(lateral, model)
+        assert bm.lateral_from_itd(itd, model) == pytest.approx(lateral, abs=1e-9)
+
+
+def test_itd_inversion_clips_beyond_the_maximum():
+    assert bm.lateral_from_itd(1e-3) == pytest.approx(np.pi / 2)
+    assert bm.lateral_from_itd(-1e-3) == pytest.approx(-np.pi / 2)
+
+
+def run(azimuths_deg, frames=40, snr_db=20.0, yaw_of=lambda k: 0.0, active_of=None, seed=0,
+        kind="noise", expert=None):
+    rng = np.random.default_rng(seed)
+    streams = rng.spawn(len(azimuths_deg) + 1)
+    config = BinauralConfig(snr_db=snr_db, snr_reference_db_spl=70.0 - 20 * math.log10(1.5))
+    renderer = BinauralRenderer(len(azimuths_deg), config, streams[-1])
+    sources = [make_source(kind, FS, 70.0, s) for s in streams[:-1]]
+    expert = expert or LocalisationExpert()
+    a = np.deg2rad(np.asarray(azimuths_deg, dtype=float))
+    positions = 1.5 * np.stack([np.cos(a), np.sin(a), np.zeros_like(a)], axis=1)
+    out = []
+    for k in range(frames):
+        mics, rotation = yaw_head_pose(yaw_of(k))
+        active = None if active_of is None else np.array(active_of(k))
+        ears = renderer.render_frame(np.stack([s.next_frame(N) for s in sources]), positions, mics,
+                                     rotation, active=active)
+        out.append(expert.process(ears, yaw_of(k)))
+    return out
+
+
+@pytest.mark.parametrize("azimuth_deg", [-80, -45, -10, 0, 25, 60, 85])
+def test_single_source_lateral_within_one_degree(azimuth_deg):
+    frames = run([azimuth_deg], frames=20)
+    lateral = np.rad2deg([f.estimate.lateral[0] for f in frames[3:]])
+    assert np.sqrt(np.mean((lateral - azimuth_deg) ** 2)) < 1.0
+
+
+def test_ild_estimate_agrees_with_the_itd_side():
+    frames = run([50], frames=10)
+    ild_lateral = np.array([f.estimate.lateral_ild for f in frames[3:]])
+    assert np.all(np.rad2deg(ild_lateral) > 25.0)
+    assert np.all(np.array([f.estimate.ild_db for f in frames[3:]]) > 0.0)
+
+
+def test_two_simultaneous_sources_give_two_peaks():
+    frames = run([-40, 35], frames=20)
+    tracks = frames[-1].tracks
+    found = sorted(t.azimuth_world_deg for t in tracks)
+    assert len(found) == 2
+    assert abs(found[0] + 40) < 3.0 and abs(found[1] - 35) < 3.0
+
+
+def turn(k):
+    """Still for 10 frames, then a 20 degree left turn at 100 degrees/s."""
+    return np.deg2rad(min(20.0, max(0.0, (k - 10) * 2.0)))
+
+
+@pytest.mark.parametrize("azimuth_deg", [150, -120, 30, -30])
+def test_a_head_turn_resolves_front_and_back(azimuth_deg):
+    still = run([azimuth_deg], frames=40)[-1].tracks
+    assert len(still) == 1 and not still[0].front_back_resolved
+    mirror = 180.0 - azimuth_deg
+    front = azimuth_deg if abs(azimuth_deg) < 90 else mirror
+    assert abs(bm.wrap_angle(np.deg2rad(still[0].azimuth_world_deg - front))) < np.deg2rad(2.0)
+    turned = run([azimuth_deg], frames=40, yaw_of=turn)[-1].tracks
+    assert len(turned) == 1 and turned[0].front_back_resolved
+    assert abs(bm.wrap_angle(np.deg2rad(turned[0].azimuth_world_deg - azimuth_deg))) < np.deg2rad(2.0)
+
+
+def test_wrap_around_at_180_degrees():
+    tracks = run([179.0], frames=40, yaw_of=turn)[-1].tracks
+    assert len(tracks) == 1
+    assert abs(bm.wrap_angle(tracks[0].azimuth_world - np.deg2rad(179.0))) < np.deg2rad(2.0)
+    assert -np.pi <= tracks[0].azimuth_world < np.pi
+
+
+def test_a_track_survives_two_seconds_of_silence_with_growing_variance():
+    frames = run([40], frames=150, active_of=lambda k: [not 30 <= k < 130])
+    before, during, after = frames[29].tracks, frames[128].tracks, frames[-1].tracks
+    assert len(before) == len(during) == len(after) == 1
+    assert before[0].id == during[0].id == after[0].id
+    assert not during[0].active and after[0].active
+    assert during[0].variance > before[0].variance
+    assert abs(after[0].azimuth_world_deg - 40.0) < 2.0
+    assert frames[128].estimate.lateral.size == 0  # the noise alone is heard as silence
+
+
+def test_a_track_dies_after_max_silence():
+    expert = LocalisationExpert(tracker=TrackerConfig(max_silence_s=0.5))
+    frames = run([40], frames=80, active_of=lambda k: [k < 20], expert=expert)
+    assert frames[30].tracks and not frames[-1].tracks
+
+
+def test_digital_silence_gives_no_tracks_and_no_warnings():
+    expert = LocalisationExpert()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for _ in range(50):
+            frame = expert.process(np.zeros((2, N)), 0.0)
+            assert frame.tracks == () and frame.estimate.lateral.size == 0
+
+
+def test_same_input_same_output():
+    a = run([20, -60], frames=15)
+    b = run([20, -60], frames=15)
+    assert [f.tracks for f in a] == [f.tracks for f in b]
+
+
+def test_talking_source_is_tracked():
+    frames = run([-25], frames=100, kind="talking")
+    assert any(abs(t.azimuth_world_deg + 25.0) < 3.0 for t in frames[-1].tracks)
+
+
+def test_bad_input_is_named():
+    expert = LocalisationExpert()
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        expert.process(np.full((2, N), np.nan), 0.0)
+    with pytest.raises(ValueError, match="NaN or infinite"):
+        expert.process(np.full((2, N), np.inf), 0.0)
+    with pytest.raises(ValueError, match="ear_signals"):
+        expert.process(np.zeros((3, N)), 0.0)
+    with pytest.raises(ValueError, match="head_yaw"):
+        expert.process(np.zeros((2, N)), float("nan"))
+    with pytest.raises(ValueError, match="fs"):
+        LocaliserConfig(fs=4000.0)
+    with pytest.raises(ValueError, match="max_sources"):
+        LocaliserConfig(max_sources=0)
+    with pytest.raises(ValueError, match="confirm_hits"):
+        TrackerConfig(confirm_hits=6, confirm_window=5)
+
+
+def test_estimator_is_independent_of_the_tracker():
+    estimator = CueEstimator()
+    frames = run([10], frames=5)
+    assert frames[-1].estimate.itd_s.size == 1
+    assert estimator.estimate(np.zeros((2, N))).itd_s.size == 0

@@ -1,0 +1,56 @@
+"""The localisation-accuracy suite: a small trial, and the --quick command end to end."""
+
+import argparse
+import json
+
+import numpy as np
+import pytest
+
+from sim import localise_eval
+from sim.errors import InputError
+
+KEYS = {"single_source_snr20_rms_deg", "single_source_snr0_rms_deg",
+        "front_back_confusion_static", "front_back_confusion_with_turn",
+        "three_sources_snr10_rms_deg", "ms_per_frame"}
+
+
+def test_one_trial_is_scored():
+    result = localise_eval.run_trial(localise_eval.Trial((np.deg2rad(140.0),), 20.0, 1, 0.8),
+                                     np.random.default_rng(0))
+    assert result["raw_errors"] and max(result["raw_errors"]) < 3.0
+    assert result["confusions"] == 0 and result["scored"] == 1
+    assert result["tracked_missed"] == 0
+
+
+def test_head_turn_profile():
+    assert localise_eval.head_yaw_at(0.1, 1) == 0.0
+    assert localise_eval.head_yaw_at(0.3, -1) == pytest.approx(-np.deg2rad(10.0))
+    assert localise_eval.head_yaw_at(1.0, 1) == pytest.approx(np.deg2rad(20.0))
+
+
+def _args(out, quick=True, seed=0):
+    parser = argparse.ArgumentParser()
+    sub = parser.add_subparsers(dest="command")
+    localise_eval.register(sub)
+    argv = ["localise-eval", "--out", str(out), "--seed", str(seed)] + (["--quick"] if quick else [])
+    return parser.parse_args(argv)
+
+
+@pytest.mark.slow
+def test_quick_suite_writes_its_files_and_meets_the_goals(tmp_path, capsys):
+    args = _args(tmp_path / "eval")
+    assert args.func(args) == 0
+    data = json.loads((tmp_path / "eval" / "localisation.json").read_text())
+    assert KEYS <= set(data) and data["table"]
+    assert (tmp_path / "eval" / "error_vs_azimuth.png").stat().st_size > 0
+    assert (tmp_path / "eval" / "front_back_confusion.png").stat().st_size > 0
+    assert data["single_source_snr20_rms_deg"] <= 2.0
+    assert data["front_back_confusion_with_turn"] <= 0.01
+    assert data["front_back_confusion_static"] >= 0.3
+    assert data["track_survives_2s_silence"] is True
+    assert "front/back" in capsys.readouterr().out
+
+
+def test_bad_seed_is_an_input_error(tmp_path):
+    with pytest.raises(InputError, match="--seed"):
+        localise_eval.main(_args(tmp_path / "x", seed=-1))
