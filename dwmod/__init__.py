@@ -1,0 +1,15 @@
+"""The Dynamic Weighting model (DWmod): categories, frequencies, weights, motor orders.
+
+Pure numpy; imports nothing from :mod:`sim` or :mod:`robot`, so it runs unchanged on a
+real robot. Start with :class:`DynamicWeighting`.
+"""
+
+from dwmod.categories import CategorySpace
+from dwmod.config import ModelConfig
+from dwmod.model import DynamicWeighting, MotorOrder, Observations
+from dwmod.weights import STRATEGIES, binary_weight, dynamic_weight, make_strategy
+
+__all__ = [
+    "CategorySpace", "DynamicWeighting", "ModelConfig", "MotorOrder", "Observations",
+    "STRATEGIES", "binary_weight", "dynamic_weight", "make_strategy",
+]

@@ -1,0 +1,124 @@
+"""The model's options: every choice the paper leaves open is a named field here.
+
+Each default is the reading closest to the paper's text; the docstring of each field says
+why, and what the authors' later public code (the Head Turning Modulation model, HTM)
+chose instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+_CHOICES = {
+    "count": ("objects", "others", "observations"),
+    "category_set": ("present", "accumulated"),
+    "comparison": ("strict", "inclusive"),
+    "time_index": ("congruence", "category"),
+    "idle": ("hold", "rest"),
+    "labelling": ("frame", "window"),
+    "members": ("environment", "present"),
+    "selection": ("max_weight", "newest"),
+}
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """Options of the Dynamic Weighting model.
+
+    Attributes
+    ----------
+    count : {"others", "objects", "observations"}
+        What the frequency of Eq. (5) counts. ``"others"`` (default): objects, and the
+        object under test is compared with the *other* objects of the environment,
+        p = (|c| - 1) / (N_i - 1), an object with no other object at all being
+        incongruent. This is the paper's own definition of incongruence (§III-B.2: "an
+        audiovisual object o_j will be classified as incongruent if other objects
+        belonging to the same category c(a_j, v_j) have not been detected by the system
+        in the past"), which Eq. (5) with the object counted in cannot express for the
+        first object of an environment (p = 1 = K); the paper's Fig. 5 shows the robot
+        focused on the first person it hears. ``"objects"``: Eq. (5) as written, |c| the
+        number of objects of the environment whose category is c and N_i the number of
+        objects (the authors' later code, HTM). ``"observations"``: object-frames
+        accumulated since the environment began, so a category's frequency is how often
+        it has been perceived.
+    category_set : {"present", "accumulated"}
+        What 𝒞 of Eq. (8) holds. ``"present"`` (default): the categories that at least
+        one object of the environment has now, so Eq. (6) sums to 1 over 𝒞 and
+        K = 1/|𝒞| compares with an even share (HTM). ``"accumulated"``: every category
+        ever perceived in the environment, as the last lines of Algorithm 1 add them.
+    comparison : {"strict", "inclusive"}
+        Eq. (7) reads ``p < K`` (default, the paper); HTM uses ``p <= K``.
+    time_index : {"congruence", "category"}
+        What restarts the time index n of Eq. (9) at 1. ``"congruence"`` (default): n
+        counts the frames since the object's congruence (the sign of its weight) last
+        changed, which is the time filtering of the decision the paper introduces.
+        ``"category"``: also restart when the object's category changes (HTM).
+    idle : {"hold", "rest"}
+        Motor order when no object crosses the threshold. ``"hold"`` (default): Eq. (10),
+        θ_m[n] = θ_m[n-1]. ``"rest"``: return to the rest azimuth, as HTM does and as the
+        "resting state 0" of the paper's Fig. 5 suggests.
+    labelling : {"frame", "window"}
+        How noisy per-frame labels become an object's category. ``"frame"`` (default): the
+        category is the frame's labels (a_j, v_j), as the generator of §IV-A gives them.
+        ``"window"``: per modality, the most frequent label over the last
+        ``window_frames`` frames the object was present (HTM averages classifier outputs
+        over 10 frames).
+    window_frames : int
+        Window length for ``labelling="window"``, frames, >= 1.
+    members : {"environment", "present"}
+        Which objects are counted in Eq. (5). ``"environment"`` (default): every object
+        detected in the environment so far, with the last category it had (Eq. 2: the
+        environment is the set of its detected objects). ``"present"``: only objects
+        present on this frame.
+    selection : {"newest", "max_weight"}
+        Which object takes the focus when several weights exceed the threshold.
+        ``"newest"`` (default): the one whose incongruence began last (smallest n), as one
+        HTM version does; §IV-B reports the robot focused on o1 when it starts yelling
+        while the fire o3 is still incongruent, which the older object's larger weight
+        would forbid. ``"max_weight"``: Algorithm 1's max_j w(o_j), ties to the smallest
+        n. Ties keep the current focus in both.
+    threshold : float
+        Motor threshold of Eq. (10), in (0, 1); 0.98 in the paper.
+    pool_similar : bool
+        Add to the current environment's counts those of past environments that are
+        similar to it: every category now held by the current environment's objects has
+        been seen in the past one (HTM's rule). Default False (the paper has one
+        environment).
+    """
+
+    count: str = "others"
+    category_set: str = "present"
+    comparison: str = "strict"
+    time_index: str = "category"
+    idle: str = "hold"
+    labelling: str = "frame"
+    window_frames: int = 10
+    members: str = "environment"
+    selection: str = "newest"
+    threshold: float = 0.98
+    pool_similar: bool = False
+
+    def __post_init__(self):
+        for name, allowed in _CHOICES.items():
+            value = getattr(self, name)
+            if value not in allowed:
+                raise ValueError(
+                    f"ModelConfig.{name} must be one of {', '.join(map(repr, allowed))}, "
+                    f"got {value!r}"
+                )
+        if isinstance(self.window_frames, bool) or not isinstance(self.window_frames, int) \
+                or self.window_frames < 1:
+            raise ValueError(
+                f"ModelConfig.window_frames must be an integer >= 1, got {self.window_frames!r}"
+            )
+        if not (0.0 < float(self.threshold) < 1.0):
+            raise ValueError(f"ModelConfig.threshold must be in (0, 1), got {self.threshold!r}")
+        if not isinstance(self.pool_similar, bool):
+            raise ValueError(
+                f"ModelConfig.pool_similar must be true or false, got {self.pool_similar!r}"
+            )
+
+    @classmethod
+    def choices(cls) -> dict[str, tuple[str, ...]]:
+        """The allowed values of every multiple-choice option."""
+        return dict(_CHOICES)

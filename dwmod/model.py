@@ -1,0 +1,420 @@
+"""The Dynamic Weighting model (DWmod), batched over independent runs.
+
+One :class:`DynamicWeighting` holds ``n_runs`` independent robots, each with up to
+``n_objects`` object slots; a single robot is a batch of one (the same code path). Each
+call to :meth:`DynamicWeighting.step` is one frame of Algorithm 1:
+
+1. each present object's category from its labels (Eq. 4);
+2. category frequencies p(c) = |c| / N_i over the current environment (Eq. 5-6);
+3. congruence: incongruent when p(c(a_j, v_j)) < K_i = 1/|𝒞^(i)| (Eq. 7-8);
+4. the per-object time index n and the strategy's weight w(o_j)[n] (Eq. 7 or 9);
+5. the object of maximal weight, and the motor order θ_m[n] (Eq. 10).
+
+Everything is numpy over arrays shaped ``(n_runs, n_objects)``; nothing here knows about
+the simulator or the robot.
+
+References
+----------
+Cohen-Lhyver, Argentieri, Gas (2015), "Modulating the Auditory Turn-to Reflex on the Basis
+of Multimodal Feedback Loops: the Dynamic Weighting Model", §III-B and Algorithm 1.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dwmod.categories import CategorySpace
+from dwmod.config import ModelConfig
+from dwmod.weights import Strategy, StrategyInputs, make_strategy
+
+
+@dataclass(frozen=True)
+class Observations:
+    """What the experts report on one frame, for every run and object slot.
+
+    Attributes
+    ----------
+    azimuth : np.ndarray
+        θ_j, world azimuth of each object, radians, shape ``(n_runs, n_objects)``.
+    labels : np.ndarray
+        Label index per modality (0 = empty label ∅), shape
+        ``(n_runs, n_objects, n_modalities)``, int.
+    present : np.ndarray
+        Whether the object exists (is perceived) on this frame, ``(n_runs, n_objects)``.
+    active : np.ndarray
+        Whether the object emits sound on this frame (the low-level activity a sound
+        localiser sees, independent of the classifiers), ``(n_runs, n_objects)``.
+    sensed : np.ndarray, optional
+        Whether each modality's expert had an input for the object (the object in view;
+        its sound on), ``(n_runs, n_objects, n_modalities)``. Used by
+        ``labelling="window"`` to restart a modality's window when its input comes
+        back; ``None`` means every present object is sensed in every modality.
+    """
+
+    azimuth: np.ndarray
+    labels: np.ndarray
+    present: np.ndarray
+    active: np.ndarray
+    sensed: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class MotorOrder:
+    """The model's output on one frame.
+
+    Attributes
+    ----------
+    azimuth : np.ndarray
+        θ_m[n], the commanded world azimuth of the head, radians, ``(n_runs,)``.
+    focus : np.ndarray
+        Index of the object θ_m comes from, -1 for the rest position, ``(n_runs,)``.
+    triggered : np.ndarray
+        Whether a weight crossed the threshold on this frame, ``(n_runs,)``.
+    weights : np.ndarray
+        w(o_j)[n] of every object slot, ``(n_runs, n_objects)``, -1 for slots not (yet)
+        part of the environment.
+    incongruent : np.ndarray
+        Congruence test of every slot, ``(n_runs, n_objects)``.
+    category : np.ndarray
+        Category code of every slot (see :class:`~dwmod.categories.CategorySpace`),
+        ``(n_runs, n_objects)``, -1 for slots not part of the environment.
+    """
+
+    azimuth: np.ndarray
+    focus: np.ndarray
+    triggered: np.ndarray
+    weights: np.ndarray
+    incongruent: np.ndarray
+    category: np.ndarray
+
+
+class DynamicWeighting:
+    """Batched DWmod: ``n_runs`` robots, ``n_objects`` object slots each.
+
+    The public arrays (:class:`Observations`, :class:`MotorOrder`) are batch-first,
+    ``(n_runs, n_objects, ...)``. Inside, state is kept objects-first with the runs on the
+    last axis, ``(n_objects, n_runs)``, so that the per-run reductions over objects and
+    categories run along contiguous rows; inputs that are transposed views of such
+    arrays (as the label-level generator gives) are used without a copy.
+
+    Parameters
+    ----------
+    label_counts : sequence of int
+        Size of each modality's label set, the empty label (index 0) included.
+    n_objects : int
+        Object slots per run. Slot j is object o_j of the current environment once it has
+        been perceived.
+    n_runs : int
+        Independent robots computed together (the batch axis).
+    strategy : str or Strategy
+        ``"dynamic"`` (Eq. 9), ``"binary"`` (Eq. 7) or ``"reflex"``; see
+        :data:`dwmod.weights.STRATEGIES`.
+    config : ModelConfig
+        The options the paper leaves open.
+    rest_azimuth : float
+        World azimuth of the rest position, radians; the head's initial order.
+    n_environments : int
+        Environments the robot may visit; each keeps its own category counts.
+    """
+
+    def __init__(self, label_counts, n_objects: int, n_runs: int = 1,
+                 strategy: str | Strategy = "dynamic", config: ModelConfig | None = None,
+                 rest_azimuth: float = 0.0, n_environments: int = 1):
+        self.space = CategorySpace(label_counts)
+        for name, value in (("n_objects", n_objects), ("n_runs", n_runs),
+                            ("n_environments", n_environments)):
+            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        self.n_objects = int(n_objects)
+        self.n_runs = int(n_runs)
+        self.n_environments = int(n_environments)
+        self.strategy = make_strategy(strategy) if isinstance(strategy, str) else strategy
+        self.config = config or ModelConfig()
+        self.rest_azimuth = float(rest_azimuth)
+        self._runs = np.arange(self.n_runs)
+        self._sizes = np.asarray(self.space.label_counts)[:, None]        # (M, 1)
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Forget everything: no environment knowledge, head at rest."""
+        B, J, M = self.n_runs, self.n_objects, self.space.n_modalities
+        C, E = self.space.n_categories, self.n_environments
+        self.environment = np.zeros(B, dtype=np.int64)
+        # Counts each environment carries from earlier visits (its objects' categories
+        # when the robot left) or accumulated observations: (n_environments, C, n_runs).
+        self._memory = np.zeros((E, C, B), dtype=np.int64)
+        self._seen = np.zeros((E, C, B), dtype=bool)
+        self._has_memory = self.config.count == "observations"
+        self._member = np.zeros((J, B), dtype=bool)
+        self._category = np.full((J, B), -1, dtype=np.int64)
+        self._incongruent = np.zeros((J, B), dtype=bool)
+        self._n = np.zeros((J, B), dtype=np.int64)
+        self._was_active = np.zeros((J, B), dtype=bool)
+        self._present = np.zeros((J, B), dtype=bool)
+        self.focus = np.full(B, -1, dtype=np.int64)
+        self.motor = np.full(B, self.rest_azimuth)
+        self.frame = 0
+        self._flat_runs = np.arange(B)                     # + category * B: flat (C, B) index
+        self._rank_scale = float(2 ** 52)
+        if self.config.labelling == "window":
+            L = int(self._sizes.max())
+            W = self.config.window_frames
+            # Ring of the last W frames' votes; L marks "no vote on that frame".
+            self._ring = np.full((W, J, M, B), L, dtype=np.int64)
+            self._votes = np.zeros((J, M, L + 1, B), dtype=np.int64)
+            self._votes[:, :, L] = W
+            self._vote_index = ((np.arange(J)[:, None, None] * M + np.arange(M)[:, None])
+                                * (L + 1)) * B + np.arange(B)
+
+    # Batch-first views of the state, for users and tests.
+    @property
+    def n(self) -> np.ndarray:
+        """Time index of Eq. (9) per run and slot, ``(n_runs, n_objects)``."""
+        return self._n.T
+
+    @property
+    def member(self) -> np.ndarray:
+        """Whether each slot is an object of the current environment, ``(n_runs, n_objects)``."""
+        return self._member.T
+
+    @property
+    def category(self) -> np.ndarray:
+        """Category code of each slot, -1 if not in the environment, ``(n_runs, n_objects)``."""
+        return np.where(self._member, self._category, -1).T
+
+    @property
+    def memory(self) -> np.ndarray:
+        """Counts carried by each environment, ``(n_runs, n_environments, n_categories)``."""
+        return self._memory.transpose(2, 0, 1)
+
+    def switch_environment(self, environment: int, runs: np.ndarray | None = None) -> None:
+        """Leave the current environment and enter ``environment`` (index).
+
+        The counts of the environment being left are kept, so coming back to it later
+        resumes what was learnt there, and they can be pooled into similar environments
+        (``config.pool_similar``). The object slots of the switched runs are emptied: the
+        objects of the new environment are new objects.
+
+        Parameters
+        ----------
+        environment : int
+            Index in ``[0, n_environments)``.
+        runs : np.ndarray of bool or int, optional
+            Which runs switch (all by default).
+        """
+        if not 0 <= environment < self.n_environments:
+            raise ValueError(
+                f"environment must be in [0, {self.n_environments}), got {environment}"
+            )
+        mask = np.zeros(self.n_runs, dtype=bool)
+        mask[self._runs if runs is None else runs] = True
+        rows = np.flatnonzero(mask)
+        if self.config.count != "observations":
+            leaving = self._category_histogram(self._counted_mask())
+            self._memory[self.environment[rows], :, rows] += leaving[:, rows].T
+        self.environment[rows] = environment
+        self._has_memory = True
+        self._member[:, rows] = False
+        self._category[:, rows] = -1
+        self._incongruent[:, rows] = False
+        self._n[:, rows] = 0
+        self._was_active[:, rows] = False
+        if self.config.labelling == "window":
+            L = self._votes.shape[2] - 1
+            self._ring[..., rows] = L
+            self._votes[..., rows] = 0
+            self._votes[:, :, L, rows] = self.config.window_frames
+
+    # ------------------------------------------------------------------ one frame
+    def step(self, obs: Observations) -> MotorOrder:
+        """Advance every run by one frame (Algorithm 1) and return the motor order."""
+        cfg = self.config
+        labels, present, active, azimuth = self._inputs(obs)
+        self._present = present
+
+        # Eq. (4): the category of each present object; absent objects keep theirs.
+        if cfg.labelling == "window":
+            sensed = (np.ones(labels.shape, dtype=bool) if obs.sensed is None
+                      else np.asarray(obs.sensed, dtype=bool).transpose(1, 2, 0))
+            labels = self._window_labels(labels, present, sensed)
+        observed = self._encode(labels)
+        self._member |= present & (observed != 0)
+        update = present & self._member
+        changed = update & (observed != self._category)
+        np.copyto(self._category, observed, where=update)
+
+        # Eq. (5): |c| and N_i over the current environment.
+        counted = self._counted_mask()
+        if cfg.count == "observations":
+            self._add_memory(self._category_histogram(update))
+            counts = self._memory_now()
+        else:
+            counts = self._category_histogram(counted)
+            if self._has_memory:
+                counts = counts + self._memory_now()
+        if cfg.pool_similar and self._has_memory:
+            counts = counts + self._pooled(counts)
+        total = counts.sum(axis=0)
+        held = counts > 0
+        if cfg.category_set == "accumulated":
+            self._mark_seen(held)
+            held = self._seen_now()
+        n_categories = held.sum(axis=0)
+
+        # Eq. (7)-(8): p(c) < K with K = 1/|C|, i.e. |c| |C| < N (exact, in counts).
+        size = counts.reshape(-1)[self._flat_runs + self.n_runs * np.maximum(self._category, 0)]
+        if cfg.count == "others":
+            # The object against the others: |c| - 1 of the N - 1 other objects.
+            size = size - counted
+            total = total - counted
+        lhs = size * n_categories
+        incongruent = (lhs < total) if cfg.comparison == "strict" else (lhs <= total)
+        if cfg.count == "others":
+            incongruent |= total == 0  # no other object at all: none shares its category
+        incongruent &= self._member
+
+        # Time index n of Eq. (9): frames since the congruence state (or category) began;
+        # 0 for slots not in the environment, so a new member starts at 1.
+        restart = incongruent != self._incongruent
+        if cfg.time_index == "category":
+            restart |= changed
+        self._n += 1
+        self._n[restart] = 1
+        self._n *= self._member
+        self._incongruent = incongruent
+
+        onset = active & ~self._was_active
+        self._was_active = active
+
+        eligible = self._member | onset
+        weights = self.strategy.weights(StrategyInputs(self._n, incongruent, onset))
+        weights = np.where(eligible, weights, -1.0)
+
+        # Algorithm 1: the object of maximal weight; Eq. (10): turn if w > threshold.
+        candidates = np.where(present & eligible, weights, -np.inf)
+        best_weight = candidates.max(axis=0)
+        triggered = best_weight > cfg.threshold
+        contenders = (candidates > cfg.threshold if cfg.selection == "newest"
+                      else candidates == best_weight)
+        # The contender whose state began last (smallest n); ties keep the focus, then
+        # go to the lowest slot.
+        rank = np.where(contenders, self._rank_scale - 2.0 * self._n, 0.0)
+        holding = self.focus >= 0
+        rank[self.focus[holding], self._runs[holding]] += 1.0
+        best = np.argmax(rank, axis=0)
+        target = azimuth[best, self._runs]
+        if cfg.idle == "hold":
+            # θ_m[n] = θ_j if w(o_j)[n] > 0.98, else θ_m[n-1]
+            np.copyto(self.focus, best, where=triggered)
+            np.copyto(self.motor, target, where=triggered)
+        else:
+            self.focus = np.where(triggered, best, -1)
+            self.motor = np.where(triggered, target, self.rest_azimuth)
+        self.frame += 1
+        return MotorOrder(azimuth=self.motor.copy(), focus=self.focus.copy(),
+                          triggered=triggered, weights=weights.T, incongruent=incongruent.T,
+                          category=np.where(self._member, self._category, -1).T)
+
+    # ------------------------------------------------------------------ helpers
+    def _inputs(self, obs: Observations):
+        """Validated inputs, objects first: labels ``(J, M, B)``, the rest ``(J, B)``."""
+        B, J, M = self.n_runs, self.n_objects, self.space.n_modalities
+        labels = np.asarray(obs.labels)
+        if labels.shape != (B, J, M):
+            raise ValueError(f"labels must have shape {(B, J, M)}, got {labels.shape}")
+        arrays = []
+        for name in ("present", "active", "azimuth"):
+            value = np.asarray(getattr(obs, name))
+            if value.shape != (B, J):
+                raise ValueError(f"{name} must have shape {(B, J)}, got {value.shape}")
+            arrays.append(value.T)
+        labels = labels.transpose(1, 2, 0)
+        if labels.min() < 0 or (labels >= self._sizes).any():
+            raise ValueError(
+                f"labels must be in [0, label_counts) = {self.space.label_counts} per modality"
+            )
+        present = arrays[0].astype(bool, copy=False)
+        active = present & arrays[1].astype(bool, copy=False)
+        return labels, present, active, arrays[2].astype(float, copy=False)
+
+    def _encode(self, labels: np.ndarray) -> np.ndarray:
+        """Category codes of ``(J, M, B)`` labels, ``(J, B)`` int64 (Eq. 4)."""
+        code = labels[:, 0].astype(np.int64)
+        for m in range(1, self.space.n_modalities):
+            code += labels[:, m] * self.space.strides[m]
+        return code
+
+    def _window_labels(self, labels: np.ndarray, present: np.ndarray,
+                       sensed: np.ndarray) -> np.ndarray:
+        """Per modality, the majority label of the last frames (``labelling="window"``)."""
+        W = self.config.window_frames
+        L = self._votes.shape[2] - 1
+        slot = self.frame % W
+        vote = np.where(present[:, None] & sensed, labels, L)   # L: no vote this frame
+        flat = self._votes.reshape(-1)
+        flat[(self._vote_index + self._ring[slot] * self.n_runs).ravel()] -= 1
+        flat[(self._vote_index + vote * self.n_runs).ravel()] += 1
+        self._ring[slot] = vote
+        # An expert with no input (out of view, silence) reports ∅ at once and its
+        # window starts afresh when the input comes back.
+        forget = present[:, None] & ~sensed                       # (J, M, B)
+        if forget.any():
+            j, m, b = np.nonzero(forget)
+            self._ring[:, j, m, b] = L
+            self._votes[j, m, :, b] = 0
+            self._votes[j, m, L, b] = W
+        # Majority over the window; a tie goes to this frame's label.
+        votes = self._votes[:, :, :L] * 2
+        votes += vote[:, :, None] == np.arange(L)[:, None]
+        return np.where(sensed, np.argmax(votes, axis=2), 0)
+
+    def _memory_now(self) -> np.ndarray:
+        """Counts the current environment carries, ``(C, B)``."""
+        if self.n_environments == 1:
+            return self._memory[0]
+        return self._memory[self.environment, :, self._runs].T
+
+    def _add_memory(self, counts: np.ndarray) -> None:
+        if self.n_environments == 1:
+            self._memory[0] += counts
+        else:
+            self._memory[self.environment, :, self._runs] += counts.T
+
+    def _seen_now(self) -> np.ndarray:
+        if self.n_environments == 1:
+            return self._seen[0]
+        return self._seen[self.environment, :, self._runs].T
+
+    def _mark_seen(self, held: np.ndarray) -> None:
+        if self.n_environments == 1:
+            self._seen[0] |= held
+        else:
+            self._seen[self.environment, :, self._runs] |= held.T
+
+    def _category_histogram(self, mask: np.ndarray) -> np.ndarray:
+        """Number of masked objects in each category, ``(C, B)`` int."""
+        B, C = self.n_runs, self.space.n_categories
+        dump = C * B  # masked-out slots land in one extra bin, dropped
+        flat = np.where(mask, self._category * B + self._flat_runs, dump).ravel()
+        return np.bincount(flat, minlength=dump + 1)[:dump].reshape(C, B)
+
+    def _counted_mask(self) -> np.ndarray:
+        """Which object slots Eq. (5) counts, ``(J, B)``."""
+        if self.config.members == "present":
+            return self._member & self._present
+        return self._member
+
+    def _pooled(self, counts: np.ndarray) -> np.ndarray:
+        """Counts of past environments similar to the current one, summed, ``(C, B)``.
+
+        A past environment is similar when every category held now in the current one
+        has been seen there (the authors' later code, HTM).
+        """
+        held = counts > 0                                        # (C, B)
+        past = self._memory > 0                                  # (E, C, B)
+        similar = (~held[None] | past).all(axis=1) & past.any(axis=1)   # (E, B)
+        similar[self.environment, self._runs] = False
+        return np.einsum("eb,ecb->cb", similar.astype(np.int64), self._memory)

@@ -1,0 +1,230 @@
+"""GEPE, the generator of environments and perceptual events (paper §IV-A), and the
+label-level closed loop that runs it with the model.
+
+Each frame the generator outputs what the experts would: every present object's angle, its
+audio label, and its visual label only while the object is inside the field of view of the
+current head direction (the empty label otherwise). With probability ε (Eq. 11) an
+expert's label is replaced by a wrong one, drawn uniformly from the other labels of the
+modality's set (the empty label included, as 𝒜 and 𝒱 of Eq. 12 include ∅).
+
+Randomness: each run has its own stream, spawned from the run's seed with
+``np.random.SeedSequence(seed).spawn(n_runs)``, and all of a run's draws are taken from it
+up front, one uniform per frame, object and modality. A run's labels therefore depend on
+its seed only, never on how many runs are computed together.
+
+References
+----------
+Cohen-Lhyver et al. (2015), §IV-A, Eq. (11).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from dwmod import DynamicWeighting, ModelConfig, Observations
+from sim.scenario import Scenario
+
+
+def wrap_angle(angle: np.ndarray) -> np.ndarray:
+    """Wrap radians to [-π, π)."""
+    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def run_seeds(seed: int, n_runs: int) -> list[np.random.SeedSequence]:
+    """One independent seed sequence per run: ``SeedSequence(seed).spawn(n_runs)``."""
+    return np.random.SeedSequence(seed).spawn(n_runs)
+
+
+class LabelGenerator:
+    """The generator for a batch of runs of one scenario.
+
+    All draws are made up front: for every frame, run, object and modality the label the
+    expert gives when the object is in view and the one it gives when it is not, so that
+    :meth:`observe` only selects by the current head direction.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    seeds : sequence of np.random.SeedSequence
+        One per run; the batch size is ``len(seeds)``.
+    corrupt_empty : bool
+        Whether the experts also err when their true output is the empty label (an
+        out-of-view object, a silent one). Default False: an expert with no input reports
+        nothing, and Eq. (11) applies to the labels it does produce.
+    """
+
+    def __init__(self, scenario: Scenario, seeds, corrupt_empty: bool = False):
+        self.scenario = scenario
+        self.n_runs = B = len(seeds)
+        self.corrupt_empty = bool(corrupt_empty)
+        J, M, T = scenario.n_objects, scenario.n_modalities, scenario.n_frames
+        true = scenario.true_labels()                                   # (T, J, M)
+        self._present = scenario.presence()                             # (T, J)
+        self._needs_view = np.array([m.needs_view for m in scenario.modalities])
+        names = [m.name for m in scenario.modalities]
+        sound = names.index("audio") if "audio" in names else 0
+        self._sound_needs_view = bool(self._needs_view[sound])
+        hidden = np.where(self._needs_view, 0, true)                    # out of view
+        self._sizes = np.array([len(m.labels) for m in scenario.modalities], dtype=np.int8)
+        # Stored objects first, runs last, (T, J, [M,] B): the layout the model computes in.
+        self._sensed_seen = true != 0                                   # (T, J, M)
+        present_tjb = np.repeat(self._present[..., None], B, axis=2)     # (T, J, B)
+        self._present_tjb = present_tjb
+        self._active_seen = present_tjb & self._sensed_seen[..., sound, None]
+        self._active_hidden = present_tjb & (hidden[..., sound, None] != 0)
+        # One uniform per (frame, object, modality) and run, from the run's own stream.
+        rate_seen, rate_hidden = self._rates_for(true), self._rates_for(hidden)
+        seen = np.empty((B, T, J, M), dtype=np.int8)
+        unseen = np.empty((B, T, J, M), dtype=np.int8) if corrupt_empty else None
+        for r, seq in enumerate(seeds):
+            uniform = np.random.default_rng(seq).random((T, J, M), dtype=np.float32)
+            seen[r] = self._corrupt(true, rate_seen, uniform)
+            if corrupt_empty:
+                unseen[r] = self._corrupt(hidden, rate_hidden, uniform)
+        self._labels_seen = np.ascontiguousarray(seen.transpose(1, 2, 3, 0))
+        self._labels_hidden = (None if unseen is None
+                               else np.ascontiguousarray(unseen.transpose(1, 2, 3, 0)))
+        self._azimuth = np.repeat(scenario.azimuths[:, None], B, axis=1)  # (J, B)
+        self._cos = np.cos(scenario.azimuths)[:, None]
+        self._sin = np.sin(scenario.azimuths)[:, None]
+        self._cos_half_fov = np.cos(0.5 * min(scenario.field_of_view, 2.0 * np.pi)) - 1e-12
+        self._view_mask = self._needs_view[:, None]                      # (M, 1)
+
+    def _rates_for(self, true: np.ndarray) -> np.ndarray:
+        """ε of each true label, ``(T, J, M)`` float32."""
+        rates = self.scenario.error_rate_table()                        # (J, M, L)
+        J, M = true.shape[1:]
+        return rates[np.arange(J)[:, None], np.arange(M), true].astype(np.float32)
+
+    def _corrupt(self, true: np.ndarray, rate: np.ndarray, uniform: np.ndarray) -> np.ndarray:
+        """Eq. (11) for one run: labels ``(T, J, M)`` int8 from the true ones."""
+        sizes = self._sizes
+        wrong = uniform < rate
+        if not self.corrupt_empty:
+            wrong &= true != 0
+        # p(label = true) = 1 - ε  (Eq. 11); a wrong label is uniform over the others:
+        # u / ε is uniform on [0, 1) given u < ε, so it picks one of the |L| - 1 others.
+        scaled = np.divide(uniform, rate, out=np.zeros_like(uniform), where=wrong)
+        pick = np.minimum((scaled * (sizes - 1)).astype(np.int8), sizes - 2)  # floor
+        labels = (true + wrong * (pick + 1)) % sizes
+        return labels * self._present[..., None]
+
+    def visible(self, head_yaw: np.ndarray) -> np.ndarray:
+        """Whether each object is in the field of view, ``(n_runs, n_objects)``.
+
+        |wrap(θ_j - yaw)| <= fov/2  ⇔  cos(θ_j - yaw) >= cos(fov/2), for fov <= 2π.
+
+        Parameters
+        ----------
+        head_yaw : np.ndarray
+            World azimuth the head faces, radians, ``(n_runs,)``.
+        """
+        return self._visible(head_yaw).T
+
+    def _visible(self, head_yaw: np.ndarray) -> np.ndarray:
+        yaw = np.asarray(head_yaw, dtype=float)
+        cos_offset = self._cos * np.cos(yaw) + self._sin * np.sin(yaw)   # (J, B)
+        return cos_offset >= self._cos_half_fov
+
+    def observe(self, n: int, head_yaw: np.ndarray) -> Observations:
+        """The experts' outputs at frame ``n`` for a head facing ``head_yaw`` (``(n_runs,)``,
+        world radians). The arrays are batch-first views of objects-first storage."""
+        hidden = ~self._visible(head_yaw)                               # (J, B)
+        hide = hidden[:, None] & self._view_mask                        # (J, M, B)
+        if self._labels_hidden is None:
+            labels = self._labels_seen[n] * ~hide
+        else:
+            labels = np.where(hide, self._labels_hidden[n], self._labels_seen[n])
+        sensed = self._sensed_seen[n][..., None] & ~hide
+        active = (np.where(hidden, self._active_hidden[n], self._active_seen[n])
+                  if self._sound_needs_view else self._active_seen[n])
+        return Observations(azimuth=self._azimuth.T, labels=labels.transpose(2, 0, 1),
+                            present=self._present_tjb[n].T, active=active.T,
+                            sensed=(sensed & self._present_tjb[n][:, None]).transpose(2, 0, 1))
+
+
+class HeadKinematics:
+    """The head's yaw at the label level: instant turns, or a maximum angular velocity.
+
+    Parameters
+    ----------
+    rest : float
+        Initial yaw, world radians.
+    max_speed : float or None
+        rad/s; ``None`` for instant turns.
+    frame_s : float
+        Frame length, s.
+    n_runs : int
+    """
+
+    def __init__(self, rest: float, max_speed: float | None, frame_s: float, n_runs: int):
+        self.yaw = np.full(n_runs, float(rest))
+        self.max_step = None if max_speed is None else max_speed * frame_s
+
+    def follow(self, order: np.ndarray) -> np.ndarray:
+        """Move toward the ordered azimuths for one frame; return the new yaw."""
+        error = wrap_angle(np.asarray(order) - self.yaw)
+        if self.max_step is not None:
+            error = np.clip(error, -self.max_step, self.max_step)
+        self.yaw = wrap_angle(self.yaw + error)
+        return self.yaw
+
+
+@dataclass(frozen=True)
+class LabelRun:
+    """Per-frame record of a batch of label-level runs.
+
+    Attributes
+    ----------
+    focus : np.ndarray
+        Object index the motor order comes from (-1 rest), ``(n_runs, n_frames)``, int8.
+    yaw : np.ndarray
+        Head yaw after the frame's movement, radians, ``(n_runs, n_frames)``, float32.
+    """
+
+    focus: np.ndarray
+    yaw: np.ndarray
+
+
+def simulate(scenario: Scenario, strategy: str, seeds, config: ModelConfig | None = None,
+             batch_size: int = 1000, corrupt_empty: bool = False) -> LabelRun:
+    """Run the label-level closed loop: generator → model → head → what is visible.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    strategy : str
+        A name from :data:`dwmod.STRATEGIES`.
+    seeds : sequence of np.random.SeedSequence
+        One per run (see :func:`run_seeds`).
+    config : ModelConfig, optional
+    batch_size : int
+        Runs computed together. Affects speed and memory only, never the results.
+    corrupt_empty : bool
+        See :class:`LabelGenerator`.
+
+    Returns
+    -------
+    LabelRun
+    """
+    seeds = list(seeds)
+    n_runs, T = len(seeds), scenario.n_frames
+    focus = np.empty((n_runs, T), dtype=np.int8)
+    yaw = np.empty((n_runs, T), dtype=np.float32)
+    label_counts = [len(m.labels) for m in scenario.modalities]
+    for start in range(0, n_runs, batch_size):
+        batch = seeds[start:start + batch_size]
+        generator = LabelGenerator(scenario, batch, corrupt_empty=corrupt_empty)
+        model = DynamicWeighting(label_counts, scenario.n_objects, len(batch), strategy,
+                                 config, rest_azimuth=scenario.rest_azimuth)
+        head = HeadKinematics(scenario.rest_azimuth, scenario.max_speed, scenario.frame_s,
+                              len(batch))
+        rows = slice(start, start + len(batch))
+        for n in range(T):
+            observations = generator.observe(n, head.yaw)
+            order = model.step(observations)
+            focus[rows, n] = order.focus
+            yaw[rows, n] = head.follow(order.azimuth)
+    return LabelRun(focus=focus, yaw=yaw)
