@@ -40,9 +40,8 @@ PARKING_DEPTH_M = -100.0
 FLOOR_HALF_SIZE_M = 15.0
 #: Ember colour of fires.
 EMBER_RGB = (0.22, 0.10, 0.05)
-#: Height and thickness of the room's walls, m.
+#: Height of the room's walls, m.
 WALL_HEIGHT_M = 2.8
-WALL_THICKNESS_M = 0.1
 CEILING_RGB = (0.93, 0.93, 0.92)
 #: How many flame tongues of a fire change colour each frame (the largest ones).
 FLICKERING_TONGUES = 3
@@ -326,33 +325,38 @@ class World:
     # -- building ---------------------------------------------------------------------
 
     def _build_room(self) -> None:
-        """The floor (a plane to collide with, a box to see), the walls and the ceiling."""
+        """The floor (a plane to collide with, a quad to see), the walls and the ceiling.
+
+        Each surface is one quad facing into the room: the tiny renderer culls back faces
+        and shades every pixel a triangle covers, so boxes would cost more for the same
+        picture.
+        """
         c = self.client
         x0, y0 = self.spec.robot_position
-        visual = c.createVisualShape(pybullet.GEOM_BOX,
-                                     halfExtents=[FLOOR_HALF_SIZE_M, FLOOR_HALF_SIZE_M, 0.005],
-                                     visualFramePosition=[0.0, 0.0, -0.005],
-                                     rgbaColor=[*self.spec.floor_rgb, 1.0])
-        self.floor_id = c.createMultiBody(0.0, c.createCollisionShape(pybullet.GEOM_PLANE),
-                                          visual, [x0, y0, 0.0], useMaximalCoordinates=True)
-        self.wall_ids: list[int] = []
         size_x, size_y = self.spec.room_size
+        hx, hy = (size_x / 2, size_y / 2) if size_x > 0 else (FLOOR_HALF_SIZE_M,) * 2
+        h = WALL_HEIGHT_M
+
+        def surface(corners, normal, rgb) -> int:
+            visual = c.createVisualShape(pybullet.GEOM_MESH, rgbaColor=[*rgb, 1.0],
+                                         **_quad_mesh(corners, normal))
+            return c.createMultiBody(0.0, -1, visual, [x0, y0, 0.0], useMaximalCoordinates=True)
+
+        self.floor_id = surface([(-hx, -hy, 0), (hx, -hy, 0), (hx, hy, 0), (-hx, hy, 0)],
+                                (0, 0, 1), self.spec.floor_rgb)
+        c.createMultiBody(0.0, c.createCollisionShape(pybullet.GEOM_PLANE), -1, [x0, y0, 0.0],
+                          useMaximalCoordinates=True)
+        self.wall_ids: list[int] = []
         if size_x == 0:
             return
-        t, h = WALL_THICKNESS_M, WALL_HEIGHT_M
-        for centre, half in (((x0 + (size_x + t) / 2, y0), (t / 2, size_y / 2 + t, h / 2)),
-                             ((x0 - (size_x + t) / 2, y0), (t / 2, size_y / 2 + t, h / 2)),
-                             ((x0, y0 + (size_y + t) / 2), (size_x / 2 + t, t / 2, h / 2)),
-                             ((x0, y0 - (size_y + t) / 2), (size_x / 2 + t, t / 2, h / 2))):
-            wall = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=list(half),
-                                       rgbaColor=[*self.spec.wall_rgb, 1.0])
-            self.wall_ids.append(c.createMultiBody(0.0, -1, wall, [*centre, h / 2],
-                                                  useMaximalCoordinates=True))
-        ceiling = c.createVisualShape(pybullet.GEOM_BOX,
-                                      halfExtents=[size_x / 2 + t, size_y / 2 + t, t / 2],
-                                      rgbaColor=[*CEILING_RGB, 1.0])
-        self.wall_ids.append(c.createMultiBody(0.0, -1, ceiling, [x0, y0, h + t / 2],
-                                              useMaximalCoordinates=True))
+        for (ax, ay), (bx, by), normal in ((( hx, -hy), ( hx, hy), (-1, 0, 0)),
+                                           ((-hx, hy), (-hx, -hy), (1, 0, 0)),
+                                           (( hx, hy), (-hx, hy), (0, -1, 0)),
+                                           ((-hx, -hy), ( hx, -hy), (0, 1, 0))):
+            self.wall_ids.append(surface([(ax, ay, 0), (bx, by, 0), (bx, by, h), (ax, ay, h)],
+                                         normal, self.spec.wall_rgb))
+        self.wall_ids.append(surface([(-hx, -hy, h), (hx, -hy, h), (hx, hy, h), (-hx, hy, h)],
+                                     (0, 0, -1), CEILING_RGB))
 
     def _build_body(self, spec: scene.BodySpec) -> _SceneBody:
         c = self.client
@@ -472,6 +476,17 @@ _TONGUES = ((0.0, 0.0, 0.55, 1.0, 0.35), (0.0, 0.57, 0.40, 0.70, 0.0),
             (0.33, 0.27, 0.35, 0.55, 0.7), (0.33, -0.27, 0.33, 0.50, 0.7),
             (0.57, 0.0, 0.25, 0.35, 1.0))
 _FLAME_YELLOW = np.array([1.0, 0.85, 0.25])
+
+
+def _quad_mesh(corners, normal) -> dict:
+    """A flat quad (four corners in order around it, m) seen from the side ``normal``
+    points to: ``createVisualShape`` mesh arguments, triangles wound counter-clockwise as
+    seen from that side."""
+    a, b, c, d = (np.asarray(p, dtype=float) for p in corners)
+    if np.dot(np.cross(b - a, c - a), normal) < 0:
+        a, b, c, d = d, c, b, a
+    return {"vertices": [p.tolist() for p in (a, b, c, d)], "indices": [0, 1, 2, 0, 2, 3],
+            "normals": [list(map(float, normal))] * 4}
 
 
 def _tongue_mesh(radius: float, height: float, segments: int = 10, rings: int = 7):

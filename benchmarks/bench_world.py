@@ -1,0 +1,117 @@
+"""Per-frame cost of the PyBullet world: physics stepping and head-camera rendering.
+
+Run it as ``python benchmarks/bench_world.py`` (one core: the process pins itself to the
+first CPU it may use). The scene is ``data/scenarios/fire.yaml`` at 27.2 s, when all four
+bodies are present, with the head facing the two talkers and the third person.
+
+It prints, per 20 ms frame:
+
+- physics: ``physics_substeps`` bare ``stepSimulation`` calls, and a whole
+  ``World.step_frame`` (the same steps plus moving, showing/hiding and flickering the
+  scene bodies);
+- rendering at 80×60, 160×120 and 320×240: ``World.render`` (camera pose, matrices,
+  ``getCameraImage``, RGB/depth/segmentation arrays), and side by side in the same run a
+  bare ``getCameraImage`` with the same view, projection and options, and one with
+  shadows on (which the world does not use: three times the cost), for reference.
+  Ratio = World.render / bare.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from robot import camera
+from robot.bullet import pybullet
+from sim.scenario import load_scenario
+from sim.world import World
+
+ROOT = Path(__file__).resolve().parents[1]
+SIZES = ((80, 60), (160, 120), (320, 240))
+
+
+def per_call_ms(function, calls: int, repeats: int = 7) -> float:
+    """Median over ``repeats`` batches of the mean time of one call, ms."""
+    batches = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(calls):
+            function()
+        batches.append((time.perf_counter() - start) / calls * 1e3)
+    return statistics.median(batches)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", type=Path, default=ROOT / "data" / "scenarios" / "fire.yaml")
+    parser.add_argument("--time", type=float, default=27.2, help="moment of the scene, s")
+    parser.add_argument("--yaw", type=float, default=45.0, help="head yaw, degrees")
+    args = parser.parse_args()
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+
+    scenario = load_scenario(args.scenario)
+    world = World(scenario, np.random.default_rng(0))
+    world.head.reset(math.radians(args.yaw))
+    world.advance_to(round(args.time / scenario.frame_s))
+    client = world.client
+
+    def bare_physics():
+        for _ in range(world.physics_substeps):
+            client.stepSimulation()
+
+    physics_ms = per_call_ms(bare_physics, 400)
+    frame_ms = per_call_ms(world.step_frame, 400)
+
+    rows = []
+    for width, height in SIZES:
+        intrinsics = world.head.camera.with_resolution(width, height)
+        position, rotation = world.head.camera_pose_world()
+        view, projection = camera.view_matrix(position, rotation), intrinsics.projection_matrix()
+
+        def bare_same_options():
+            client.getCameraImage(width, height, view, projection,
+                                  lightDirection=camera.LIGHT_DIRECTION,
+                                  lightAmbientCoeff=camera.LIGHT_COEFFICIENTS[0],
+                                  lightDiffuseCoeff=camera.LIGHT_COEFFICIENTS[1],
+                                  lightSpecularCoeff=camera.LIGHT_COEFFICIENTS[2],
+                                  shadow=0, renderer=pybullet.ER_TINY_RENDERER)
+
+        def bare_shadows():
+            client.getCameraImage(width, height, view, projection, shadow=1,
+                                  renderer=pybullet.ER_TINY_RENDERER)
+
+        def ours():
+            world.render(intrinsics)
+
+        calls = max(5, int(4000 / (width * height) * 60))
+        timings = {name: [] for name in ("ours", "bare", "shadows")}
+        for _ in range(3):  # interleaved, so that drift hits all three alike
+            timings["ours"].append(per_call_ms(ours, calls, repeats=3))
+            timings["bare"].append(per_call_ms(bare_same_options, calls, repeats=3))
+            timings["shadows"].append(per_call_ms(bare_shadows, calls, repeats=3))
+        rows.append((f"{width}x{height}", *(min(timings[k]) for k in ("ours", "bare", "shadows"))))
+    world.close()
+
+    print(f"scene: {args.scenario.name} at {args.time:g} s, {len(scenario.objects)} bodies, "
+          f"head yaw {args.yaw:g} deg; one core, pybullet numpy={bool(pybullet.isNumpyEnabled())}")
+    print(f"physics per 20 ms frame: {world.physics_substeps} x stepSimulation "
+          f"{physics_ms * 1e3:7.1f} us | World.step_frame {frame_ms * 1e3:7.1f} us")
+    print()
+    print(f"{'render':>9} | {'World.render':>12} | {'bare, same':>10} | {'ratio':>5} | "
+          f"{'bare, shadows':>13}")
+    print(f"{'':>9} | {'ms':>12} | {'options ms':>10} | {'':>5} | {'on, ms':>13}")
+    print("-" * 64)
+    for size, ours_ms, bare_ms, shadows_ms in rows:
+        print(f"{size:>9} | {ours_ms:12.3f} | {bare_ms:10.3f} | {ours_ms / bare_ms:5.2f} | "
+              f"{shadows_ms:13.3f}")
+
+
+if __name__ == "__main__":
+    main()
