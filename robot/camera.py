@@ -6,17 +6,18 @@ renderer (``ER_TINY_RENDERER``), or by the EGL plugin where it was loaded; shado
 (they triple the cost of a render and carry nothing the visual expert uses).
 
 Default intrinsics (:class:`CameraIntrinsics`): 160 × 120 pixels, 60° horizontal field of
-view (45.0° vertical; focal length 138.6 px), near plane 0.05 m, far plane 20 m.
+view (46.8° vertical; focal length 138.6 px), near plane 0.05 m, far plane 20 m.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 from dataclasses import dataclass, replace
 
 import numpy as np
 
-from robot.bullet import BulletClient, pybullet
+from robot.bullet import BulletClient, pybullet, silenced_c_output
 
 #: World direction towards the light of the renders: nearly overhead.
 LIGHT_DIRECTION = (0.25, 0.15, 1.0)
@@ -168,16 +169,19 @@ def render(client: BulletClient, position: np.ndarray, rotation: np.ndarray,
     CameraImage
     """
     flags = 0 if segmentation else pybullet.ER_NO_SEGMENTATION_MASK
-    _, _, rgba, depth_buffer, seg = client.getCameraImage(
-        intrinsics.width, intrinsics.height,
-        viewMatrix=view_matrix(position, rotation),
-        projectionMatrix=intrinsics.projection_matrix(),
-        lightDirection=LIGHT_DIRECTION,
-        lightAmbientCoeff=LIGHT_COEFFICIENTS[0],
-        lightDiffuseCoeff=LIGHT_COEFFICIENTS[1],
-        lightSpecularCoeff=LIGHT_COEFFICIENTS[2],
-        shadow=0, flags=flags,
-        renderer=pybullet.ER_BULLET_HARDWARE_OPENGL if egl else pybullet.ER_TINY_RENDERER)
+    # the EGL plugin reports its driver on C-level stdout when it first draws
+    quiet = silenced_c_output() if egl else contextlib.nullcontext()
+    with quiet:
+        _, _, rgba, depth_buffer, seg = client.getCameraImage(
+            intrinsics.width, intrinsics.height,
+            viewMatrix=view_matrix(position, rotation),
+            projectionMatrix=intrinsics.projection_matrix(),
+            lightDirection=LIGHT_DIRECTION,
+            lightAmbientCoeff=LIGHT_COEFFICIENTS[0],
+            lightDiffuseCoeff=LIGHT_COEFFICIENTS[1],
+            lightSpecularCoeff=LIGHT_COEFFICIENTS[2],
+            shadow=0, flags=flags,
+            renderer=pybullet.ER_BULLET_HARDWARE_OPENGL if egl else pybullet.ER_TINY_RENDERER)
     shape = (intrinsics.height, intrinsics.width)
     rgb = np.ascontiguousarray(np.reshape(rgba, shape + (4,))[..., :3], dtype=np.uint8)
     near, far = intrinsics.near, intrinsics.far

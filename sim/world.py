@@ -26,7 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot import camera as camera_module
-from robot.bullet import RendererError, direct_client, pybullet, silenced_c_output
+from robot.bullet import direct_client, pybullet, silenced_c_output
 from robot.camera import CameraImage, CameraIntrinsics
 from robot.head import Head
 from sim import scene
@@ -156,7 +156,8 @@ class World:
         self.client = direct_client(egl=egl)
         self.client.setGravity(0.0, 0.0, -GRAVITY_M_S2)
         self.client.setTimeStep(self.physics_dt)
-        self._build_room()
+        with silenced_c_output():  # PyBullet's warnings about shapes go to C-level stdout
+            self._build_room()
         intrinsics = camera or CameraIntrinsics(
             width=self.spec.camera_width, height=self.spec.camera_height,
             horizontal_fov=self.spec.camera_horizontal_fov)
@@ -169,7 +170,8 @@ class World:
             self.close()
             raise InputError(scenario.source, "head", str(error)) from None
 
-        self._bodies = [self._build_body(spec) for spec in specs]
+        with silenced_c_output():
+            self._bodies = [self._build_body(spec) for spec in specs]
         self.object_ids = np.array([o.id for o in scenario.objects], dtype=np.int64)
         self.body_uids = {int(o.id): tuple(b.uids) for o, b in zip(scenario.objects, self._bodies)}
         self._uid_to_object = np.zeros(self.client.getNumBodies() + 1, dtype=np.int64)
@@ -338,8 +340,17 @@ class World:
         h = WALL_HEIGHT_M
 
         def surface(corners, normal, rgb) -> int:
-            visual = c.createVisualShape(pybullet.GEOM_MESH, rgbaColor=[*rgb, 1.0],
-                                         **_quad_mesh(corners, normal))
+            if self.egl:  # the EGL plugin cannot draw meshes given by vertices: a thin box
+                corners = np.asarray(corners, dtype=float)
+                low, high = corners.min(axis=0), corners.max(axis=0)
+                half = np.maximum((high - low) / 2, 0.005)
+                centre = (low + high) / 2 - 0.005 * np.asarray(normal)
+                visual = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half.tolist(),
+                                             visualFramePosition=centre.tolist(),
+                                             rgbaColor=[*rgb, 1.0])
+            else:
+                visual = c.createVisualShape(pybullet.GEOM_MESH, rgbaColor=[*rgb, 1.0],
+                                             **_quad_mesh(corners, normal))
             return c.createMultiBody(0.0, -1, visual, [x0, y0, 0.0], useMaximalCoordinates=True)
 
         self.floor_id = surface([(-hx, -hy, 0), (hx, -hy, 0), (hx, hy, 0), (-hx, hy, 0)],
@@ -361,7 +372,7 @@ class World:
     def _build_body(self, spec: scene.BodySpec) -> _SceneBody:
         c = self.client
         builder = {"person": _person_parts, "fire": _fire_parts, "prop": _prop_parts}[spec.kind]
-        parts = builder(spec)
+        parts = builder(spec, meshes=not self.egl)
         uids, offsets, flames = [], [], []
         for k, part in enumerate(parts):
             if part.shape == pybullet.GEOM_MESH:
@@ -369,7 +380,7 @@ class World:
                 size = {"vertices": vertices, "indices": indices, "normals": normals}
             elif part.shape == pybullet.GEOM_BOX:
                 size = {"halfExtents": part.size}
-            elif part.shape == pybullet.GEOM_CYLINDER:
+            elif part.shape in (pybullet.GEOM_CYLINDER, pybullet.GEOM_CAPSULE):
                 size = {"radius": part.size[0], "length": part.size[1]}
             else:
                 size = {"radius": part.size[0]}
@@ -449,7 +460,7 @@ class _Part:
     flame: bool = False
 
 
-def _person_parts(spec: scene.BodySpec) -> list[_Part]:
+def _person_parts(spec: scene.BodySpec, meshes: bool = True) -> list[_Part]:
     h, width = spec.height, spec.radius / 0.25
     head_r = scene.person_head_radius(h)
     leg_top = 0.47 * h
@@ -522,18 +533,26 @@ def _tongue_mesh(radius: float, height: float, segments: int = 10, rings: int = 
     return vertices, indices, normals
 
 
-def _fire_parts(spec: scene.BodySpec) -> list[_Part]:
+def _fire_parts(spec: scene.BodySpec, meshes: bool = True) -> list[_Part]:
+    """Embers and flame tongues; ``meshes=False`` (for the EGL plugin, which cannot draw
+    meshes given by vertices) makes the tongues capsules."""
     h, r, rgb = spec.height, spec.radius, np.array(spec.appearance.rgb)
     ember_height = 0.06 * h
     embers = _Part(pybullet.GEOM_BOX, (0.9 * r, 0.9 * r, ember_height / 2), ember_height / 2,
                    EMBER_RGB)
-    flames = [_Part(pybullet.GEOM_MESH, _tongue_mesh(f * r, hf * h), 0.5 * ember_height,
+    def tongue(f, hf):
+        if meshes:
+            return pybullet.GEOM_MESH, _tongue_mesh(f * r, hf * h), 0.5 * ember_height
+        radius, length = f * r * 0.7, max(hf * h - 1.4 * f * r, 0.01)
+        return pybullet.GEOM_CAPSULE, (radius, length), 0.5 * ember_height + hf * h / 2
+
+    flames = [_Part(*tongue(f, hf),
                     tuple(np.clip((1.0 - mix) * rgb + mix * _FLAME_YELLOW, 0.0, 1.0)),
                     offset=(dx * r, dy * r), flame=True)
               for dx, dy, f, hf, mix in _TONGUES]
     return [embers, *flames]
 
 
-def _prop_parts(spec: scene.BodySpec) -> list[_Part]:
+def _prop_parts(spec: scene.BodySpec, meshes: bool = True) -> list[_Part]:
     h, r = spec.height, spec.radius
     return [_Part(pybullet.GEOM_BOX, (0.7 * r, 0.7 * r, h / 2), h / 2, spec.appearance.rgb)]

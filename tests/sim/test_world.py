@@ -1,6 +1,5 @@
 """The PyBullet world: physical scenario fields, scene bodies, ground truth and the camera."""
 
-import copy
 import math
 
 import numpy as np
@@ -58,7 +57,7 @@ def world():
 def label_level():
     d = scenario_dict()
     for o in d["objects"]:
-        o.pop("body")if "body" in o else None
+        o.pop("body", None)
     return d
 
 
