@@ -4,12 +4,12 @@ Pure numpy; imports nothing from :mod:`sim` or :mod:`robot`, so it runs unchange
 real robot. Start with :class:`DynamicWeighting`.
 """
 
-from dwmod.categories import CategorySpace
+from dwmod.categories import CategorySpace, category_frequencies
 from dwmod.config import ModelConfig
 from dwmod.model import DynamicWeighting, MotorOrder, Observations
 from dwmod.weights import STRATEGIES, binary_weight, dynamic_weight, make_strategy
 
 __all__ = [
-    "CategorySpace", "DynamicWeighting", "ModelConfig", "MotorOrder", "Observations",
+    "CategorySpace", "category_frequencies", "DynamicWeighting", "ModelConfig", "MotorOrder", "Observations",
     "STRATEGIES", "binary_weight", "dynamic_weight", "make_strategy",
 ]

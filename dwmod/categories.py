@@ -55,3 +55,35 @@ class CategorySpace:
         """Label tuples of category codes: ``(...)`` ints → ``(..., n_modalities)`` ints."""
         codes = np.asarray(codes, dtype=np.int64)
         return (codes[..., None] // self.strides) % np.asarray(self.label_counts)
+
+
+def category_frequencies(codes: np.ndarray, counted: np.ndarray, n_categories: int) -> np.ndarray:
+    """Pseudo-probabilities p(c) = |c| / N of Eq. (5), for one environment per row.
+
+    Parameters
+    ----------
+    codes : np.ndarray of int
+        Category code of each object, ``(n_runs, n_objects)``.
+    counted : np.ndarray of bool
+        Which objects belong to the environment, ``(n_runs, n_objects)``.
+    n_categories : int
+        Number of possible categories (``CategorySpace.n_categories``).
+
+    Returns
+    -------
+    np.ndarray
+        ``(n_runs, n_categories)``; each row sums to 1 over the categories (Eq. 6), or is
+        all zeros for an environment without objects.
+
+    References
+    ----------
+    Cohen-Lhyver et al. (2015), Eq. (5)-(6).
+    """
+    codes = np.asarray(codes, dtype=np.int64)
+    counted = np.asarray(counted, dtype=bool)
+    rows = np.arange(codes.shape[0])[:, None]
+    counts = np.zeros((codes.shape[0], n_categories))
+    np.add.at(counts, (np.broadcast_to(rows, codes.shape)[counted], codes[counted]), 1.0)
+    total = counts.sum(axis=1, keepdims=True)
+    # p(c) = |c| / N_i
+    return np.divide(counts, total, out=np.zeros_like(counts), where=total > 0)

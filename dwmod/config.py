@@ -27,20 +27,23 @@ class ModelConfig:
 
     Attributes
     ----------
-    count : {"others", "objects", "observations"}
-        What the frequency of Eq. (5) counts. ``"others"`` (default): objects, and the
-        object under test is compared with the *other* objects of the environment,
-        p = (|c| - 1) / (N_i - 1), an object with no other object at all being
-        incongruent. This is the paper's own definition of incongruence (§III-B.2: "an
+    count : {"objects", "others", "observations"}
+        What the frequency of Eq. (5) counts. ``"objects"`` (default): Eq. (5) as written,
+        |c| the number of objects of the environment whose category is c and N_i the
+        number of objects (Eq. 2 and 4 define c as a set of objects and N_i as "the
+        number of detected objects"; the authors' later code, HTM, does the same).
+        ``"others"``: the object is compared with the *other* objects,
+        p = (|c| - 1) / (N_i - 1), a literal reading of the paper's sentence "an
         audiovisual object o_j will be classified as incongruent if other objects
-        belonging to the same category c(a_j, v_j) have not been detected by the system
-        in the past"), which Eq. (5) with the object counted in cannot express for the
-        first object of an environment (p = 1 = K); the paper's Fig. 5 shows the robot
-        focused on the first person it hears. ``"objects"``: Eq. (5) as written, |c| the
-        number of objects of the environment whose category is c and N_i the number of
-        objects (the authors' later code, HTM). ``"observations"``: object-frames
-        accumulated since the environment began, so a category's frequency is how often
-        it has been perceived.
+        belonging to the same category c(a_j, v_j) have not been detected". It makes
+        an object incongruent more readily (two pairs of categories are all incongruent).
+        ``"observations"``: object-frames accumulated since the environment began, so a
+        category's frequency is how often it has been perceived.
+    alone_incongruent : bool
+        With ``count="objects"``, whether the only object of an environment is
+        incongruent (default True). Eq. (5) gives it p = 1 = K, congruent under ``<``;
+        the paper's definition above calls it incongruent (no other object shares its
+        category), and its Fig. 5 shows the robot turning to the first person it hears.
     category_set : {"present", "accumulated"}
         What 𝒞 of Eq. (8) holds. ``"present"`` (default): the categories that at least
         one object of the environment has now, so Eq. (6) sums to 1 over 𝒞 and
@@ -50,9 +53,11 @@ class ModelConfig:
         Eq. (7) reads ``p < K`` (default, the paper); HTM uses ``p <= K``.
     time_index : {"congruence", "category"}
         What restarts the time index n of Eq. (9) at 1. ``"congruence"`` (default): n
-        counts the frames since the object's congruence (the sign of its weight) last
-        changed, which is the time filtering of the decision the paper introduces.
-        ``"category"``: also restart when the object's category changes (HTM).
+        counts the frames since the object's congruence last changed, i.e. since the
+        function of Eq. (9) now in use was selected (Fig. 3: "depending on the object
+        congruence, one of the two functions is selected"). ``"category"``: also restart
+        when the object's category changes (HTM), which filters spurious categories
+        harder but delays true detections when labels are noisy.
     idle : {"hold", "rest"}
         Motor order when no object crosses the threshold. ``"hold"`` (default): Eq. (10),
         θ_m[n] = θ_m[n-1]. ``"rest"``: return to the rest azimuth, as HTM does and as the
@@ -86,15 +91,16 @@ class ModelConfig:
         environment).
     """
 
-    count: str = "others"
+    count: str = "objects"
     category_set: str = "present"
     comparison: str = "strict"
-    time_index: str = "category"
+    time_index: str = "congruence"
     idle: str = "hold"
     labelling: str = "frame"
     window_frames: int = 10
     members: str = "environment"
     selection: str = "newest"
+    alone_incongruent: bool = True
     threshold: float = 0.98
     pool_similar: bool = False
 
@@ -113,6 +119,9 @@ class ModelConfig:
             )
         if not (0.0 < float(self.threshold) < 1.0):
             raise ValueError(f"ModelConfig.threshold must be in (0, 1), got {self.threshold!r}")
+        if not isinstance(self.alone_incongruent, bool):
+            raise ValueError("ModelConfig.alone_incongruent must be true or false, "
+                             f"got {self.alone_incongruent!r}")
         if not isinstance(self.pool_similar, bool):
             raise ValueError(
                 f"ModelConfig.pool_similar must be true or false, got {self.pool_similar!r}"

@@ -274,6 +274,8 @@ class DynamicWeighting:
         incongruent = (lhs < total) if cfg.comparison == "strict" else (lhs <= total)
         if cfg.count == "others":
             incongruent |= total == 0  # no other object at all: none shares its category
+        elif cfg.alone_incongruent and cfg.count == "objects":
+            incongruent |= total == 1  # the environment's only object: no other shares it
         incongruent &= self._member
 
         # Time index n of Eq. (9): frames since the congruence state (or category) began;

@@ -1,9 +1,10 @@
 """The ``dwmod`` command line.
 
 Each sub-command lives in its own module, which exposes ``register(subparsers)``: it adds
-its parser and sets ``func(args) -> int`` as the parser default. This file only gathers
-them, turns bad input into one clear line on stderr with exit code 2, and turns Ctrl-C into
-exit code 130.
+its parser and sets ``func(args) -> int`` as the parser default. Only the module of the
+command being run is imported, so ``dwmod reproduce`` does not pay for PyBullet or
+filterpy. This file turns bad input into one clear line on stderr with exit code 2, and
+Ctrl-C into exit code 130.
 """
 
 from __future__ import annotations
@@ -14,12 +15,12 @@ import sys
 
 from sim.errors import InputError
 
-#: Modules that define a sub-command, in the order ``dwmod --help`` lists them.
-COMMAND_MODULES = (
-    "sim.reproduce",
-    "sim.localise_eval",
-    "sim.render",
-)
+#: Sub-commands: name → (module defining it, one-line help), in ``dwmod --help`` order.
+COMMANDS = {
+    "reproduce": ("sim.reproduce", "the paper's label-level evaluation, every strategy"),
+    "render": ("sim.render", "the head camera's view beside a top-down map of a scenario"),
+    "localise-eval": ("sim.localise_eval", "localisation-accuracy suite"),
+}
 
 
 class _Parser(argparse.ArgumentParser):
@@ -30,20 +31,26 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
+    """The parser; the full options of only the command named in ``argv``."""
     parser = _Parser(
         prog="dwmod",
         description="Dynamic Weighting model of the auditory turn-to reflex: label-level "
         "reproduction of the paper and PyBullet co-simulation.",
     )
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for name in COMMAND_MODULES:
-        importlib.import_module(name).register(subparsers)
+    argv = sys.argv[1:] if argv is None else argv
+    chosen = next((a for a in argv if not a.startswith("-")), None)
+    for name, (module, summary) in COMMANDS.items():
+        if name == chosen:
+            importlib.import_module(module).register(subparsers)
+        else:
+            subparsers.add_parser(name, help=summary)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    args = build_parser(argv).parse_args(argv)
     try:
         return int(args.func(args) or 0)
     except InputError as error:

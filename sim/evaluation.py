@@ -17,7 +17,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.gepe import wrap_angle
 from sim.scenario import Scenario, count_moves
 
 #: Default on-target tolerance, radians: half the 10° separating the closest objects one
@@ -55,7 +54,8 @@ def facing_ideal(scenario: Scenario, yaw: np.ndarray,
     target = np.where(scenario.ideal_focus >= 0,
                       scenario.azimuths[np.maximum(scenario.ideal_focus, 0)],
                       scenario.rest_azimuth)
-    return np.abs(wrap_angle(np.asarray(yaw, dtype=float) - target)) <= tolerance
+    # |wrap(yaw - θ)| <= tol  ⇔  cos(yaw - θ) >= cos(tol), for tol <= π
+    return np.cos(np.asarray(yaw, dtype=float) - target) >= np.cos(tolerance) - 1e-12
 
 
 def latencies(scenario: Scenario, facing: np.ndarray) -> np.ndarray:

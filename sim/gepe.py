@@ -28,8 +28,9 @@ from sim.scenario import Scenario
 
 
 def wrap_angle(angle: np.ndarray) -> np.ndarray:
-    """Wrap radians to [-π, π)."""
-    return (np.asarray(angle) + np.pi) % (2.0 * np.pi) - np.pi
+    """Wrap radians to [-π, π] (x - 2π round(x / 2π))."""
+    angle = np.asarray(angle, dtype=float)
+    return angle - (2.0 * np.pi) * np.rint(angle * (0.5 / np.pi))
 
 
 def run_seeds(seed: int, n_runs: int) -> list[np.random.SeedSequence]:
@@ -57,6 +58,7 @@ class LabelGenerator:
 
     def __init__(self, scenario: Scenario, seeds, corrupt_empty: bool = False):
         self.scenario = scenario
+        seeds = list(seeds)
         self.n_runs = B = len(seeds)
         self.corrupt_empty = bool(corrupt_empty)
         J, M, T = scenario.n_objects, scenario.n_modalities, scenario.n_frames
@@ -78,11 +80,14 @@ class LabelGenerator:
         rate_seen, rate_hidden = self._rates_for(true), self._rates_for(hidden)
         seen = np.empty((B, T, J, M), dtype=np.int8)
         unseen = np.empty((B, T, J, M), dtype=np.int8) if corrupt_empty else None
-        for r, seq in enumerate(seeds):
-            uniform = np.random.default_rng(seq).random((T, J, M), dtype=np.float32)
-            seen[r] = self._corrupt(true, rate_seen, uniform)
+        chunk = 64  # runs whose draws are corrupted together (speed only)
+        for start in range(0, B, chunk):
+            rows = slice(start, min(start + chunk, B))
+            uniform = np.stack([np.random.default_rng(seq).random((T, J, M), dtype=np.float32)
+                                for seq in seeds[rows]])
+            seen[rows] = self._corrupt(true, rate_seen, uniform)
             if corrupt_empty:
-                unseen[r] = self._corrupt(hidden, rate_hidden, uniform)
+                unseen[rows] = self._corrupt(hidden, rate_hidden, uniform)
         self._labels_seen = np.ascontiguousarray(seen.transpose(1, 2, 3, 0))
         self._labels_hidden = (None if unseen is None
                                else np.ascontiguousarray(unseen.transpose(1, 2, 3, 0)))
@@ -99,7 +104,8 @@ class LabelGenerator:
         return rates[np.arange(J)[:, None], np.arange(M), true].astype(np.float32)
 
     def _corrupt(self, true: np.ndarray, rate: np.ndarray, uniform: np.ndarray) -> np.ndarray:
-        """Eq. (11) for one run: labels ``(T, J, M)`` int8 from the true ones."""
+        """Eq. (11): labels ``(runs, T, J, M)`` int8 from the true ``(T, J, M)`` and one
+        uniform per draw ``(runs, T, J, M)``."""
         sizes = self._sizes
         wrong = uniform < rate
         if not self.corrupt_empty:
@@ -188,15 +194,19 @@ class LabelRun:
     yaw: np.ndarray
 
 
-def simulate(scenario: Scenario, strategy: str, seeds, config: ModelConfig | None = None,
-             batch_size: int = 1000, corrupt_empty: bool = False) -> LabelRun:
+def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None = None,
+             batch_size: int = 1000, corrupt_empty: bool = False,
+             progress=None) -> dict[str, LabelRun]:
     """Run the label-level closed loop: generator → model → head → what is visible.
+
+    Each strategy runs on the same draws (the same seeds), so strategies are compared on
+    identical classification errors.
 
     Parameters
     ----------
     scenario : Scenario
-    strategy : str
-        A name from :data:`dwmod.STRATEGIES`.
+    strategies : str or sequence of str
+        Names from :data:`dwmod.STRATEGIES`.
     seeds : sequence of np.random.SeedSequence
         One per run (see :func:`run_seeds`).
     config : ModelConfig, optional
@@ -204,27 +214,36 @@ def simulate(scenario: Scenario, strategy: str, seeds, config: ModelConfig | Non
         Runs computed together. Affects speed and memory only, never the results.
     corrupt_empty : bool
         See :class:`LabelGenerator`.
+    progress : callable, optional
+        Called with the number of frames just simulated (for a progress bar).
 
     Returns
     -------
-    LabelRun
+    dict
+        :class:`LabelRun` per strategy name.
     """
+    names = [strategies] if isinstance(strategies, str) else list(strategies)
     seeds = list(seeds)
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
+        raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
     n_runs, T = len(seeds), scenario.n_frames
-    focus = np.empty((n_runs, T), dtype=np.int8)
-    yaw = np.empty((n_runs, T), dtype=np.float32)
+    runs = {name: LabelRun(focus=np.empty((n_runs, T), dtype=np.int8),
+                           yaw=np.empty((n_runs, T), dtype=np.float32)) for name in names}
     label_counts = [len(m.labels) for m in scenario.modalities]
     for start in range(0, n_runs, batch_size):
         batch = seeds[start:start + batch_size]
-        generator = LabelGenerator(scenario, batch, corrupt_empty=corrupt_empty)
-        model = DynamicWeighting(label_counts, scenario.n_objects, len(batch), strategy,
-                                 config, rest_azimuth=scenario.rest_azimuth)
-        head = HeadKinematics(scenario.rest_azimuth, scenario.max_speed, scenario.frame_s,
-                              len(batch))
         rows = slice(start, start + len(batch))
-        for n in range(T):
-            observations = generator.observe(n, head.yaw)
-            order = model.step(observations)
-            focus[rows, n] = order.focus
-            yaw[rows, n] = head.follow(order.azimuth)
-    return LabelRun(focus=focus, yaw=yaw)
+        generator = LabelGenerator(scenario, batch, corrupt_empty=corrupt_empty)
+        for name in names:
+            model = DynamicWeighting(label_counts, scenario.n_objects, len(batch), name,
+                                     config, rest_azimuth=scenario.rest_azimuth)
+            head = HeadKinematics(scenario.rest_azimuth, scenario.max_speed,
+                                  scenario.frame_s, len(batch))
+            focus, yaw = runs[name].focus, runs[name].yaw
+            for n in range(T):
+                order = model.step(generator.observe(n, head.yaw))
+                focus[rows, n] = order.focus
+                yaw[rows, n] = head.follow(order.azimuth)
+            if progress is not None:
+                progress(T * len(batch))
+    return runs

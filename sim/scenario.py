@@ -279,6 +279,20 @@ _OBJECT_FIELDS = {"id", "name", "azimuth_deg", "present", "labels", "no_label",
                   "error_rates", "body"}
 
 
+def bundled_scenario_path(name: str) -> Path:
+    """Path of a scenario shipped with the package (``data/scenarios/NAME.yaml``).
+
+    The repository's ``data/scenarios`` folder is installed as ``sim/scenarios``, so the
+    bundled scenarios are found wherever ``dwmod`` is run from.
+    """
+    from importlib.resources import files
+
+    path = Path(str(files("sim") / "scenarios" / f"{name}.yaml"))
+    if not path.is_file():
+        raise InputError(str(path), "(file)", f"no bundled scenario named {name!r}")
+    return path
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file.
 

@@ -1,0 +1,145 @@
+"""Figures of the label-level reproduction, in the style of the paper's Fig. 3-5.
+
+Matplotlib with the Agg backend, through the object-oriented API (no pyplot state), so
+figures can be drawn from worker processes and tests. Each function returns PNG bytes;
+callers write them atomically.
+"""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from dwmod.weights import dynamic_weight
+from sim.scenario import Scenario
+
+#: Colours per strategy, as in the paper's Fig. 5 (ideal blue, binary red, dynamic green).
+STRATEGY_COLOURS = {"ideal": "tab:blue", "binary": "tab:red", "dynamic": "tab:green",
+                    "reflex": "tab:orange"}
+
+
+def _png(fig: Figure) -> bytes:
+    FigureCanvasAgg(fig)
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=110)
+    return buffer.getvalue()
+
+
+def weight_sigmoids(threshold: float = 0.98, n_max: int = 10) -> bytes:
+    """Fig. 3: the two sigmoids of Eq. (9) against the frame index n, dots at the frames."""
+    fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+    ax = fig.add_subplot()
+    n = np.linspace(0.0, n_max, 400)
+    frames = np.arange(0, n_max + 1)
+    for incongruent, label, colour in ((True, "incongruent: 1/(1+100e^{-2n})", "tab:red"),
+                                       (False, "congruent: 1/(1+0.01e^{2n}) - 1", "tab:blue")):
+        ax.plot(n, dynamic_weight(n, np.full(n.shape, incongruent)), color=colour, label=label)
+        ax.plot(frames, dynamic_weight(frames, np.full(frames.shape, incongruent)), "o",
+                color=colour, markersize=4)
+    ax.axhline(threshold, color="0.4", linestyle="--", linewidth=0.8)
+    ax.annotate(f"motor threshold {threshold:g} (Eq. 10): crossed at n = 5",
+                (n_max, threshold), xytext=(0, -14), textcoords="offset points",
+                ha="right", fontsize=8, color="0.3")
+    ax.set_xlabel("time index n (frames of 20 ms)")
+    ax.set_ylabel("w(o_j)[n]")
+    ax.set_ylim(-1.08, 1.08)
+    ax.set_title("Dynamic weighting, Eq. (9)")
+    ax.legend(loc="center right", fontsize=8)
+    ax.grid(alpha=0.3)
+    return _png(fig)
+
+
+def object_timeline(scenario: Scenario) -> bytes:
+    """Fig. 4 style: every object's presence with its labels over time, per modality,
+    and the ideal attention schedule beneath."""
+    M = scenario.n_modalities
+    fig = Figure(figsize=(10, 1.0 + 0.9 * (scenario.n_objects + 1)), layout="constrained")
+    ax = fig.add_subplot()
+    cmap = {}
+    palette = ["#4c72b0", "#dd8452", "#c44e52", "#55a868", "#8172b3", "#937860",
+               "#da8bc3", "#8c8c8c", "#ccb974", "#64b5cd"]
+    T = scenario.n_frames
+    height = 0.8 / M
+    for row, obj in enumerate(scenario.objects):
+        y0 = scenario.n_objects - row
+        for m, modality in enumerate(scenario.modalities):
+            track = obj.labels[m]
+            edges = np.flatnonzero(np.diff(track, prepend=-1, append=-1) != 0)
+            for start, end in zip(edges[:-1], edges[1:]):
+                label = int(track[start])
+                if label == 0:
+                    continue
+                key = (modality.name, label)
+                colour = cmap.setdefault(key, palette[len(cmap) % len(palette)])
+                y = y0 + 0.4 - (m + 1) * height
+                ax.broken_barh([(start, end - start)], (y, height * 0.92), color=colour)
+                if end - start > T * 0.04:
+                    ax.text((start + end) / 2, y + height * 0.45, modality.labels[label],
+                            ha="center", va="center", fontsize=7, color="white")
+        ax.broken_barh([(obj.present[0], obj.present[1] - obj.present[0])],
+                       (y0 - 0.42, 0.84), facecolor="none", edgecolor="0.3", linewidth=0.8)
+    ideal = scenario.ideal_focus
+    edges = np.flatnonzero(np.diff(ideal, prepend=-2, append=-2) != 0)
+    for start, end in zip(edges[:-1], edges[1:]):
+        target = int(ideal[start])
+        name = "rest" if target < 0 else f"o{scenario.objects[target].id}"
+        ax.broken_barh([(start, end - start)], (-0.4, 0.8),
+                       color="0.85" if target < 0 else STRATEGY_COLOURS["ideal"], alpha=0.8)
+        ax.text((start + end) / 2, 0, name, ha="center", va="center", fontsize=8)
+    ticks = [scenario.n_objects - r for r in range(scenario.n_objects)] + [0]
+    names = [f"o{o.id} {o.name}" for o in scenario.objects] + ["ideal focus"]
+    ax.set_yticks(ticks, names, fontsize=8)
+    ax.set_xlim(0, T)
+    ax.set_xlabel(f"frame n ({scenario.frame_s * 1000:g} ms each)")
+    modality_names = " / ".join(m.name for m in scenario.modalities)
+    ax.set_title(f"Scenario '{scenario.name}': objects and their labels "
+                 f"(bars top to bottom: {modality_names}), without errors")
+    ax.grid(axis="x", alpha=0.3)
+    return _png(fig)
+
+
+def mean_focus(scenario: Scenario, focus: dict[str, np.ndarray], runs: int,
+               error_rate_text: str) -> bytes:
+    """Fig. 5 style: the mean focused object number (0 = rest) over runs, per strategy."""
+    ids = np.array([0] + [o.id for o in scenario.objects])
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    frames = np.arange(scenario.n_frames)
+    ax.plot(frames, ids[scenario.ideal_focus + 1], "--", color=STRATEGY_COLOURS["ideal"],
+            linewidth=2, label="ideal")
+    for name, values in focus.items():
+        mean = ids[values.astype(np.int64) + 1].mean(axis=0)
+        ax.plot(frames, mean, color=STRATEGY_COLOURS.get(name, None), linewidth=1.2,
+                label=name)
+    ax.set_yticks(ids, ["rest"] + [f"o{i}" for i in ids[1:]])
+    ax.set_xlabel(f"frame n ({scenario.frame_s * 1000:g} ms each)")
+    ax.set_ylabel("focused object (mean over runs)")
+    ax.set_xlim(0, scenario.n_frames)
+    ax.set_title(f"Mean focused object over {runs} runs, {error_rate_text}")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+    return _png(fig)
+
+
+def moves_versus_error_rate(rates: np.ndarray, stats: dict[str, dict[str, list]],
+                            ideal_moves: int) -> bytes:
+    """Head movements (mean ± standard deviation over runs) against the error rate."""
+    fig = Figure(figsize=(6.4, 4.0), layout="constrained")
+    ax = fig.add_subplot()
+    for name, values in stats.items():
+        mean = np.asarray(values["mean_moves"])
+        std = np.sqrt(np.asarray(values["var_moves"]))
+        colour = STRATEGY_COLOURS.get(name)
+        ax.plot(rates, mean, "o-", color=colour, label=name)
+        ax.fill_between(rates, np.maximum(mean - std, 0.5), mean + std, color=colour, alpha=0.15)
+    ax.axhline(ideal_moves, color=STRATEGY_COLOURS["ideal"], linestyle="--", label="ideal")
+    ax.set_yscale("log")
+    ax.set_xlabel("error rate ε of both experts")
+    ax.set_ylabel("head movements per run (mean ± sd)")
+    ax.set_title("Head movements versus classification error rate")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3, which="both")
+    return _png(fig)

@@ -1,0 +1,232 @@
+"""``dwmod reproduce``: the paper's label-level evaluation (§IV-B), every strategy.
+
+Runs the scenario ``--runs`` times per strategy on the same seeded classification errors,
+prints one table (head movements beside the paper's figures, time on target, latency)
+and writes, atomically, to ``--out``:
+
+- ``results.json``: settings, the model's options, ideal and per-strategy statistics
+  (variances are population variances over runs, as the paper's);
+- ``moves.csv``: head movements of every run and strategy;
+- ``fig3_weights.png``, ``fig4_timeline.png``, ``fig5_mean_focus.png``;
+- with ``--sweep``: ``sweep_moves_vs_error_rate.png`` and the sweep in ``results.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import sys
+from dataclasses import asdict, fields
+
+import numpy as np
+
+from dwmod import STRATEGIES, ModelConfig
+from sim.errors import InputError
+from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
+from sim.scenario import Scenario, bundled_scenario_path, count_moves, load_scenario
+
+#: The paper's figures for Scenario 2 at ε = 40 %, 1000 runs (§IV-B).
+PAPER = {"ideal_moves": 6, "binary": {"mean_moves": 10.3, "var_moves": 4.69},
+         "dynamic": {"mean_moves": 6.1, "var_moves": 0.23}}
+STRATEGY_ORDER = ("binary", "dynamic", "reflex")
+SWEEP_RATES = np.round(np.arange(0.0, 0.61, 0.1), 2)
+
+
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "reproduce", help="the paper's label-level evaluation, every strategy",
+        description=__doc__.split("\n\n")[0])
+    parser.add_argument("--scenario", default=None, metavar="FILE",
+                        help="scenario YAML (default: the bundled fire scenario, "
+                             "data/scenarios/fire.yaml)")
+    parser.add_argument("--runs", type=int, default=1000, help="runs per strategy (1000)")
+    parser.add_argument("--error-rate", type=float, default=None, metavar="E",
+                        help="set every expert's error rate to E in [0, 1] "
+                             "(default: the scenario's own, 0.4 for fire)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the runs (0)")
+    parser.add_argument("--out", default="runs/reproduce", metavar="DIR",
+                        help="output folder (runs/reproduce)")
+    parser.add_argument("--sweep", action="store_true",
+                        help="also sweep the error rate from 0 to 0.6")
+    parser.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
+                        dest="options", help="a model option, e.g. --set idle=rest; "
+                        "see `dwmod reproduce --help-options`")
+    parser.add_argument("--help-options", action="store_true",
+                        help="list the model options and exit")
+    parser.add_argument("--batch-size", type=int, default=1000,
+                        help="runs computed together; changes speed only (1000)")
+    parser.set_defaults(func=run)
+
+
+def parse_options(pairs: list[str]) -> ModelConfig:
+    """``["idle=rest", "window_frames=20"]`` → a validated :class:`ModelConfig`."""
+    known = {f.name: f for f in fields(ModelConfig)}
+    values: dict[str, object] = {}
+    for pair in pairs:
+        key, sep, text = pair.partition("=")
+        field_name = f"--set {key}"
+        if not sep:
+            raise InputError("command line", "--set", f"expected OPTION=VALUE, got {pair!r}")
+        if key not in known:
+            raise InputError("command line", field_name,
+                             f"unknown model option; known: {', '.join(known)}")
+        default = getattr(ModelConfig(), key)
+        try:
+            if isinstance(default, bool):
+                if text.lower() not in ("true", "false"):
+                    raise ValueError
+                values[key] = text.lower() == "true"
+            elif isinstance(default, int):
+                values[key] = int(text)
+            elif isinstance(default, float):
+                values[key] = float(text)
+            else:
+                values[key] = text
+        except ValueError:
+            kind = {bool: "true or false", int: "an integer", float: "a number"}[type(default)]
+            raise InputError("command line", field_name, f"{text!r} is not {kind}") from None
+    try:
+        return ModelConfig(**values)
+    except ValueError as error:
+        raise InputError("command line", "--set", str(error)) from None
+
+
+def options_help() -> str:
+    lines = ["Model options (dwmod reproduce --set OPTION=VALUE):"]
+    choices = ModelConfig.choices()
+    for f in fields(ModelConfig):
+        allowed = " | ".join(choices[f.name]) if f.name in choices else type(f.default).__name__
+        lines.append(f"  {f.name:<14} default {f.default!s:<12} {allowed}")
+    lines.append("Each option is documented, with the reason for its default, in "
+                 "dwmod/config.py (ModelConfig).")
+    return "\n".join(lines)
+
+
+def _validate(args) -> tuple[Scenario, ModelConfig]:
+    if isinstance(args.runs, bool) or args.runs < 1:
+        raise InputError("command line", "--runs", f"must be >= 1, got {args.runs}")
+    if args.batch_size < 1:
+        raise InputError("command line", "--batch-size", f"must be >= 1, got {args.batch_size}")
+    if args.seed < 0:
+        raise InputError("command line", "--seed", f"must be >= 0, got {args.seed}")
+    if args.error_rate is not None and not (0.0 <= args.error_rate <= 1.0):
+        raise InputError("command line", "--error-rate",
+                         f"must be in [0, 1], got {args.error_rate:g}")
+    config = parse_options(args.options)
+    scenario = load_scenario(args.scenario or bundled_scenario_path("fire"))
+    if args.error_rate is not None:
+        scenario = scenario.with_error_rate(args.error_rate)
+    check_writable(args.out)
+    return scenario, config
+
+
+def _error_rate_value(scenario: Scenario) -> float | str:
+    """The single error rate of the scenario, or ``"per object"`` when they differ."""
+    table = scenario.error_rate_table()
+    values = np.unique(table)
+    return float(values[0]) if values.size == 1 else "per object"
+
+
+def _run_strategies(scenario, config, seeds, batch_size, progress):
+    from sim.evaluation import summarise
+    from sim.gepe import simulate
+
+    runs = simulate(scenario, STRATEGY_ORDER, seeds, config=config,
+                    batch_size=batch_size, progress=progress)
+    stats = {name: summarise(scenario, run.focus, run.yaw) for name, run in runs.items()}
+    return runs, stats
+
+
+def run(args) -> int:
+    if args.help_options:
+        print(options_help())
+        return 0
+    scenario, config = _validate(args)
+    from tqdm import tqdm
+
+    from sim import figures
+    from sim.gepe import run_seeds
+
+    seeds = run_seeds(args.seed, args.runs)
+    sweep_rates = SWEEP_RATES if args.sweep else np.array([])
+    total = scenario.n_frames * args.runs * len(STRATEGY_ORDER) * (1 + sweep_rates.size)
+    with tqdm(total=total, unit="frame", unit_scale=True, file=sys.stderr, leave=False,
+              disable=None, desc="dwmod reproduce") as bar:
+        runs, stats = _run_strategies(scenario, config, seeds, args.batch_size, bar.update)
+        sweep = {name: {"mean_moves": [], "var_moves": [], "on_target_fraction": []}
+                 for name in STRATEGY_ORDER}
+        for rate in sweep_rates:
+            _, swept = _run_strategies(scenario.with_error_rate(float(rate)), config, seeds,
+                                       args.batch_size, bar.update)
+            for name in STRATEGY_ORDER:
+                for key in sweep[name]:
+                    sweep[name][key].append(swept[name][key])
+
+    error_rate = _error_rate_value(scenario)
+    results = {
+        "scenario": scenario.name,
+        "scenario_file": scenario.source,
+        "runs": args.runs,
+        "error_rate": error_rate,
+        "seed": args.seed,
+        "ideal_moves": scenario.ideal_moves,
+        "variance": "population (ddof=0) over runs",
+        "model": asdict(config),
+        "strategies": stats,
+        "paper": PAPER,
+    }
+    if args.sweep:
+        results["sweep"] = {"error_rates": sweep_rates.tolist(), "strategies": sweep}
+
+    rate_text = (f"ε = {error_rate:g}" if isinstance(error_rate, float)
+                 else "error rates per object")
+    moves = {name: count_moves(run.focus) for name, run in runs.items()}
+    csv_text = io.StringIO()
+    writer = csv.writer(csv_text, lineterminator="\n")
+    writer.writerow(["run", *STRATEGY_ORDER])
+    for r in range(args.runs):
+        writer.writerow([r, *(int(moves[name][r]) for name in STRATEGY_ORDER)])
+
+    with OutputDir(args.out) as out:
+        atomic_write_text(out.path("results.json"), json.dumps(results, indent=2) + "\n")
+        atomic_write_text(out.path("moves.csv"), csv_text.getvalue())
+        atomic_write_bytes(out.path("fig3_weights.png"),
+                           figures.weight_sigmoids(config.threshold))
+        atomic_write_bytes(out.path("fig4_timeline.png"), figures.object_timeline(scenario))
+        atomic_write_bytes(out.path("fig5_mean_focus.png"), figures.mean_focus(
+            scenario, {name: runs[name].focus for name in ("binary", "dynamic")},
+            args.runs, rate_text))
+        if args.sweep:
+            atomic_write_bytes(out.path("sweep_moves_vs_error_rate.png"),
+                               figures.moves_versus_error_rate(sweep_rates, sweep,
+                                                               scenario.ideal_moves))
+    print(format_table(results, rate_text))
+    return 0
+
+
+def format_table(results: dict, rate_text: str) -> str:
+    """The printed table: ideal and per-strategy head movements beside the paper's."""
+    def fmt(value, spec):
+        return "-" if value is None or (isinstance(value, float) and math.isnan(value)) \
+            else format(value, spec)
+
+    lines = [f"Scenario '{results['scenario']}', {results['runs']} runs, {rate_text}, "
+             f"seed {results['seed']}",
+             f"{'':<9}{'head movements':>22}{'paper':>16}{'on target':>11}{'latency':>10}",
+             f"{'':<9}{'mean':>11}{'variance':>11}{'mean':>8}{'var':>8}{'fraction':>11}"
+             f"{'s':>10}",
+             f"{'ideal':<9}{results['ideal_moves']:>11d}{0:>11.2f}"
+             f"{PAPER['ideal_moves']:>8d}{'':>8}{1.0:>11.3f}{'':>10}"]
+    for name in STRATEGY_ORDER:
+        s = results["strategies"][name]
+        paper = PAPER.get(name, {})
+        lines.append(f"{name:<9}{s['mean_moves']:>11.2f}{s['var_moves']:>11.2f}"
+                     f"{fmt(paper.get('mean_moves'), '.1f'):>8}"
+                     f"{fmt(paper.get('var_moves'), '.2f'):>8}"
+                     f"{s['on_target_fraction']:>11.3f}{fmt(s['latency_s_mean'], '.3f'):>10}")
+    lines.append("variance: population, over runs; latency: from an event of the ideal "
+                 "schedule to facing it (events never faced are left out)")
+    return "\n".join(lines)

@@ -1,0 +1,292 @@
+"""The model: Eq. (4)-(8) and (10), Algorithm 1, the options, the batch axis."""
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from dwmod import (CategorySpace, DynamicWeighting, ModelConfig, Observations,
+                   category_frequencies)
+
+# The paper's label sets (Eq. 12), ∅ first: A = {∅, talking, crackling, yelling},
+# V = {∅, person, fire}.
+LABELS = (4, 3)
+TALK, CRACKLE, YELL = 1, 2, 3
+PERSON, FIRE = 1, 2
+
+
+def obs(labels, azimuth=None, present=None, active=None):
+    """Observations for one run from a list of per-object label tuples."""
+    labels = np.asarray(labels, dtype=np.int64)[None]
+    J = labels.shape[1]
+    azimuth = np.zeros((1, J)) if azimuth is None else np.asarray(azimuth, float)[None]
+    present = np.ones((1, J), bool) if present is None else np.asarray(present, bool)[None]
+    active = (labels[..., 0] != 0) if active is None else np.asarray(active, bool)[None]
+    return Observations(azimuth=azimuth, labels=labels, present=present, active=active)
+
+
+def run_frames(model, frames):
+    return [model.step(o) for o in frames]
+
+
+# ---------------------------------------------------------------- categories (Eq. 4-6)
+def test_category_codes_round_trip_for_three_modalities():
+    space = CategorySpace((4, 3, 5))
+    labels = np.array([[a, v, g] for a in range(4) for v in range(3) for g in range(5)])
+    codes = space.encode(labels)
+    assert sorted(codes.tolist()) == list(range(60))
+    np.testing.assert_array_equal(space.decode(codes), labels)
+
+
+@given(st.lists(st.integers(0, 11), min_size=1, max_size=12), st.data())
+def test_frequencies_sum_to_one(codes, data):
+    counted = data.draw(st.lists(st.booleans(), min_size=len(codes), max_size=len(codes)))
+    p = category_frequencies(np.array([codes]), np.array([counted]), 12)
+    if any(counted):
+        assert p.sum() == pytest.approx(1.0)  # Eq. (6)
+        assert ((p >= 0) & (p <= 1)).all()
+    else:
+        assert p.sum() == 0.0
+
+
+# ---------------------------------------------------------------- congruence (Eq. 7-8)
+def test_eq7_with_objects_counted_as_eq5_writes_it():
+    """Three objects, two talking persons and a fire: |C| = 2, K = 1/2,
+    p(talking person) = 2/3 (congruent), p(fire) = 1/3 < K (incongruent)."""
+    model = DynamicWeighting(LABELS, 3, config=ModelConfig(count="objects"))
+    out = model.step(obs([(TALK, PERSON), (TALK, PERSON), (CRACKLE, FIRE)]))
+    np.testing.assert_array_equal(out.incongruent[0], [False, False, True])
+    p = category_frequencies(out.category, np.ones((1, 3), bool), 12)[0]
+    K = 1 / np.count_nonzero(p)
+    assert K == 0.5
+    assert [p[c] < K for c in out.category[0]] == [False, False, True]
+
+
+def test_a_lone_object_is_incongruent_only_by_the_papers_definition():
+    alone = obs([(TALK, 0)])
+    # Eq. (5) as written: p = 1 = K for a lone object, not < K.
+    literal = ModelConfig(count="objects", alone_incongruent=False)
+    assert not DynamicWeighting(LABELS, 1, config=literal).step(alone).incongruent[0, 0]
+    # The paper's definition: no other object shares its category (the defaults).
+    assert DynamicWeighting(LABELS, 1).step(alone).incongruent[0, 0]
+    assert DynamicWeighting(LABELS, 1, config=ModelConfig(count="others")).step(alone).incongruent[0, 0]
+    # A second object of the same category makes both congruent.
+    assert not DynamicWeighting(LABELS, 2).step(obs([(TALK, 0), (TALK, 0)])).incongruent.any()
+
+
+def test_strict_versus_inclusive_comparison():
+    # Two objects, two categories: p = 1/2 = K. '<' says congruent, '<=' incongruent.
+    two = obs([(TALK, 0), (CRACKLE, 0)])
+    strict = DynamicWeighting(LABELS, 2, config=ModelConfig(count="objects")).step(two)
+    inclusive = DynamicWeighting(LABELS, 2, config=ModelConfig(count="objects",
+                                                                comparison="inclusive")).step(two)
+    assert not strict.incongruent.any()
+    assert inclusive.incongruent.all()
+
+
+def test_others_reading_with_a_pair_and_a_lone_object():
+    # o1, o2 talking persons, o3 fire. Against the others: o1 sees o2 in its category,
+    # p = 1/2 = K, congruent; the fire sees no other fire, p = 0, incongruent.
+    others = DynamicWeighting(LABELS, 3, config=ModelConfig(count="others"))
+    out = others.step(obs([(TALK, PERSON), (TALK, PERSON), (CRACKLE, FIRE)]))
+    np.testing.assert_array_equal(out.incongruent[0], [False, False, True])
+    # Two pairs: against the others each category has 1/3 < K = 1/2, all incongruent;
+    # Eq. (5) as written gives every object p = 1/2 = K, all congruent.
+    pairs = obs([(TALK, 0), (TALK, 0), (CRACKLE, 0), (CRACKLE, 0)])
+    assert DynamicWeighting(LABELS, 4, config=ModelConfig(count="others")).step(pairs).incongruent.all()
+    assert not DynamicWeighting(LABELS, 4).step(pairs).incongruent.any()
+
+
+# ---------------------------------------------------------------- weights and Eq. (10)
+def test_dynamic_motor_order_on_the_fifth_frame_and_held_afterwards():
+    # Two talkers and a fire: |C| = 2, K = 1/2, p(fire) = 1/3.
+    model = DynamicWeighting(LABELS, 3, rest_azimuth=0.0)
+    scene = obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)], azimuth=[0.5, 0.7, -1.0])
+    outs = run_frames(model, [scene] * 6)
+    assert [o.triggered[0] for o in outs] == [False, False, False, False, True, True]
+    assert [o.focus[0] for o in outs] == [-1, -1, -1, -1, 2, 2]
+    assert outs[3].azimuth[0] == 0.0 and outs[4].azimuth[0] == -1.0
+    np.testing.assert_allclose(outs[4].weights[0, 2], 1 / (1 + 100 * np.exp(-10)))
+    # The fire becomes congruent (a second fire appears): the order is held (Eq. 10).
+    calm = obs([(TALK, 0), (TALK, 0), (CRACKLE, 0), (CRACKLE, 0)], azimuth=[0.5, 0.7, -1.0, 2.0])
+    model4 = DynamicWeighting(LABELS, 4, rest_azimuth=0.0)
+    run_frames(model4, [obs([(TALK, 0), (TALK, 0), (CRACKLE, 0), (0, 0)],
+                            azimuth=[0.5, 0.7, -1.0, 2.0], present=[1, 1, 1, 0])] * 5)
+    after = run_frames(model4, [calm] * 3)
+    assert not any(o.triggered[0] for o in after)
+    assert all(o.azimuth[0] == -1.0 and o.focus[0] == 2 for o in after)
+
+
+def test_rest_option_returns_to_rest_when_nothing_is_incongruent():
+    config = ModelConfig(idle="rest")
+    model = DynamicWeighting(LABELS, 4, config=config, rest_azimuth=0.25)
+    run_frames(model, [obs([(TALK, 0), (TALK, 0), (CRACKLE, 0), (0, 0)],
+                           azimuth=[0.5, 0.7, -1.0, 2.0], present=[1, 1, 1, 0])] * 5)
+    out = model.step(obs([(TALK, 0), (TALK, 0), (CRACKLE, 0), (CRACKLE, 0)],
+                         azimuth=[0.5, 0.7, -1.0, 2.0]))
+    assert out.focus[0] == -1 and out.azimuth[0] == 0.25
+
+
+def test_binary_reacts_on_the_first_frame():
+    model = DynamicWeighting(LABELS, 3, strategy="binary")
+    out = model.step(obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)], azimuth=[0.5, 0.7, -1.0]))
+    assert out.triggered[0] and out.focus[0] == 2 and out.azimuth[0] == -1.0
+
+
+def test_time_index_restarts_on_category_change_only_with_that_option():
+    # The fire's audio label flickers crackling -> yelling: both categories are unique,
+    # so it stays incongruent; only time_index="category" restarts n.
+    frames = [obs([(TALK, 0), (TALK, 0), (a, 0)]) for a in (CRACKLE, CRACKLE, YELL, CRACKLE)]
+    by_congruence = DynamicWeighting(LABELS, 3, config=ModelConfig(time_index="congruence"))
+    by_category = DynamicWeighting(LABELS, 3, config=ModelConfig(time_index="category"))
+    run_frames(by_congruence, frames)
+    run_frames(by_category, frames)
+    assert by_congruence.n[0, 2] == 4
+    assert by_category.n[0, 2] == 1
+
+
+def test_newest_selection_prefers_the_latest_incongruent_object():
+    # The fire (slot 2) has been incongruent for long; a yell (slot 0) starts: once its
+    # weight crosses the threshold it takes the focus under "newest", not "max_weight".
+    def play(selection):
+        model = DynamicWeighting(LABELS, 4, config=ModelConfig(selection=selection))
+        calm = obs([(TALK, 0), (TALK, 0), (CRACKLE, 0), (TALK, 0)], azimuth=[1, 2, 3, 4])
+        yell = obs([(YELL, 0), (TALK, 0), (CRACKLE, 0), (TALK, 0)], azimuth=[1, 2, 3, 4])
+        run_frames(model, [calm] * 30)
+        return [o.focus[0] for o in run_frames(model, [yell] * 8)]
+
+    assert play("newest")[4:] == [0, 0, 0, 0]
+    assert play("max_weight") == [2] * 8
+
+
+def test_reflex_turns_to_each_sound_onset():
+    model = DynamicWeighting(LABELS, 2, strategy="reflex")
+    quiet = obs([(0, 0), (0, 0)], azimuth=[1.0, 2.0], active=[0, 0])
+    first = obs([(TALK, 0), (0, 0)], azimuth=[1.0, 2.0], active=[1, 0])
+    both = obs([(TALK, 0), (TALK, 0)], azimuth=[1.0, 2.0], active=[1, 1])
+    outs = run_frames(model, [quiet, first, first, both, both])
+    assert [o.focus[0] for o in outs] == [-1, 0, 0, 1, 1]
+    assert [bool(o.triggered[0]) for o in outs] == [False, True, False, True, False]
+
+
+def test_absent_objects_cannot_take_the_focus():
+    model = DynamicWeighting(LABELS, 3, strategy="binary")
+    out = model.step(obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)], present=[1, 1, 0]))
+    assert not out.triggered[0]
+
+
+# ---------------------------------------------------------------- labelling options
+def test_window_labelling_filters_single_frame_errors():
+    config = ModelConfig(labelling="window", window_frames=5, count="objects")
+    model = DynamicWeighting(LABELS, 3, strategy="binary", config=config)
+    normal = obs([(TALK, 0), (TALK, 0), (TALK, 0)])
+    glitch = obs([(TALK, 0), (TALK, 0), (YELL, 0)])
+    outs = run_frames(model, [normal] * 5 + [glitch] + [normal] * 3)
+    assert not any(o.triggered[0] for o in outs)
+    frame = DynamicWeighting(LABELS, 3, strategy="binary", config=ModelConfig(count="objects"))
+    assert any(o.triggered[0] for o in run_frames(frame, [normal] * 5 + [glitch]))
+
+
+def test_window_restarts_when_the_expert_loses_its_input():
+    config = ModelConfig(labelling="window", window_frames=9)
+    model = DynamicWeighting(LABELS, 1, config=config)
+    seen = Observations(azimuth=np.zeros((1, 1)), labels=np.array([[[TALK, PERSON]]]),
+                        present=np.ones((1, 1), bool), active=np.ones((1, 1), bool),
+                        sensed=np.array([[[True, True]]]))
+    unseen = Observations(azimuth=np.zeros((1, 1)), labels=np.array([[[TALK, 0]]]),
+                          present=np.ones((1, 1), bool), active=np.ones((1, 1), bool),
+                          sensed=np.array([[[True, False]]]))
+    space = CategorySpace(LABELS)
+    run_frames(model, [seen] * 8)
+    assert model.step(unseen).category[0, 0] == space.encode(np.array([TALK, 0]))
+
+
+# ---------------------------------------------------------------- environments
+def test_environment_switch_keeps_counts_and_pools_similar_ones():
+    config = ModelConfig(pool_similar=True)
+    model = DynamicWeighting(LABELS, 4, config=config, n_environments=3)
+    # Environment 0: three talkers and a crackling fire.
+    model.step(obs([(TALK, 0), (TALK, 0), (TALK, 0), (CRACKLE, 0)]))
+    model.switch_environment(1)
+    assert model.memory[0, 0].sum() == 4 and model.member.sum() == 0
+    # Environment 1 holds a talker and a fire, both known in environment 0, so the two
+    # are similar and pooled: p(crackle) = 2/6 < K = 1/2. Alone, p = 1/2 = K.
+    pair = obs([(TALK, 0), (CRACKLE, 0), (0, 0), (0, 0)], present=[1, 1, 0, 0])
+    np.testing.assert_array_equal(model.step(pair).incongruent[0], [False, True, False, False])
+    unpooled = DynamicWeighting(LABELS, 4, n_environments=3)
+    unpooled.step(obs([(TALK, 0), (TALK, 0), (TALK, 0), (CRACKLE, 0)]))
+    unpooled.switch_environment(1)
+    assert not unpooled.step(pair).incongruent.any()
+    # Environment 2 has a yell, never heard in 0 or 1: nothing to pool, p = 1/2 = K.
+    model.switch_environment(2)
+    yell = obs([(TALK, 0), (YELL, 0), (0, 0), (0, 0)], present=[1, 1, 0, 0])
+    assert not model.step(yell).incongruent.any()
+    # Back to environment 0: what was learnt there is still there.
+    model.switch_environment(0)
+    assert model.memory[0, 0].sum() == 4 and model.memory[0, 1].sum() == 2
+    with pytest.raises(ValueError, match=r"environment must be in \[0, 3\)"):
+        model.switch_environment(3)
+
+
+def test_observation_counting_accumulates_frames():
+    model = DynamicWeighting(LABELS, 2, config=ModelConfig(count="observations"))
+    run_frames(model, [obs([(TALK, 0), (0, 0)], present=[1, 0])] * 10)
+    out = model.step(obs([(TALK, 0), (YELL, 0)]))
+    # p(yell) = 1/12 < 1/2: incongruent; p(talk) = 11/12.
+    np.testing.assert_array_equal(out.incongruent[0], [False, True])
+
+
+# ---------------------------------------------------------------- batch axis
+def random_frames(rng, n_frames, n_runs, J):
+    for _ in range(n_frames):
+        labels = np.stack([rng.integers(0, 4, (n_runs, J)), rng.integers(0, 3, (n_runs, J))], -1)
+        present = rng.random((n_runs, J)) < 0.8
+        yield Observations(azimuth=rng.uniform(-3, 3, (n_runs, J)), labels=labels,
+                           present=present, active=present & (labels[..., 0] != 0))
+
+
+@pytest.mark.parametrize("strategy", ["dynamic", "binary", "reflex"])
+@pytest.mark.parametrize("config", [ModelConfig(), ModelConfig(count="objects", idle="rest"),
+                                    ModelConfig(labelling="window", window_frames=4),
+                                    ModelConfig(count="observations", category_set="accumulated")])
+def test_batch_equals_runs_one_by_one(strategy, config):
+    frames = list(random_frames(np.random.default_rng(3), 60, 5, 4))
+    batch = DynamicWeighting(LABELS, 4, 5, strategy, config)
+    singles = [DynamicWeighting(LABELS, 4, 1, strategy, config) for _ in range(5)]
+    for o in frames:
+        out = batch.step(o)
+        for r, single in enumerate(singles):
+            one = single.step(Observations(o.azimuth[r:r + 1], o.labels[r:r + 1],
+                                           o.present[r:r + 1], o.active[r:r + 1]))
+            assert one.focus[0] == out.focus[r]
+            assert one.azimuth[0] == out.azimuth[r]
+            np.testing.assert_array_equal(one.weights[0], out.weights[r])
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from(["dynamic", "binary", "reflex"]))
+def test_weights_in_range_and_no_warnings_for_random_inputs(seed, strategy):
+    model = DynamicWeighting(LABELS, 4, 3, strategy)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for o in random_frames(np.random.default_rng(seed), 40, 3, 4):
+            out = model.step(o)
+            assert ((out.weights >= -1) & (out.weights <= 1)).all()
+            assert ((out.focus >= -1) & (out.focus < 4)).all()
+
+
+# ---------------------------------------------------------------- validation
+def test_bad_inputs_are_rejected_with_the_field_named():
+    model = DynamicWeighting(LABELS, 2)
+    with pytest.raises(ValueError, match="labels must have shape"):
+        model.step(obs([(TALK, 0)]))
+    with pytest.raises(ValueError, match=r"labels must be in \[0, label_counts\)"):
+        model.step(obs([(TALK, 5), (TALK, 0)]))
+    with pytest.raises(ValueError, match="ModelConfig.idle must be one of"):
+        ModelConfig(idle="sleep")
+    with pytest.raises(ValueError, match="ModelConfig.threshold must be in"):
+        ModelConfig(threshold=1.5)
+    with pytest.raises(ValueError, match="n_runs must be an integer >= 1"):
+        DynamicWeighting(LABELS, 2, n_runs=0)

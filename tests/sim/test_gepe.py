@@ -1,0 +1,140 @@
+"""The label-level generator (GEPE) and closed loop."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import stats
+
+from sim.evaluation import ideal_events, summarise
+from sim.gepe import LabelGenerator, run_seeds, simulate, wrap_angle
+from sim.scenario import bundled_scenario_path, count_moves, load_scenario, parse_scenario
+
+
+@pytest.fixture(scope="module")
+def fire():
+    return load_scenario(bundled_scenario_path("fire"))
+
+
+def small(error=0.0, fov=60.0, **extra):
+    raw = {
+        "name": "small", "n_frames": 50, "field_of_view_deg": fov,
+        "modalities": [{"name": "audio", "labels": ["talking", "crackling"]},
+                       {"name": "visual", "labels": ["person", "fire"], "needs_view": True}],
+        "error_rates": {"audio": error, "visual": error},
+        "objects": [
+            {"id": 1, "azimuth_deg": 10, "labels": {"audio": [[0, 50, "talking"]],
+                                                    "visual": [[0, 50, "person"]]}},
+            {"id": 2, "azimuth_deg": 120, "present": [10, 50],
+             "labels": {"audio": [[10, 50, "crackling"]], "visual": [[10, 50, "fire"]]}},
+        ],
+    }
+    raw.update(extra)
+    return parse_scenario(raw, "small.yaml")
+
+
+def test_visual_label_only_inside_the_field_of_view():
+    scenario = small()
+    gen = LabelGenerator(scenario, run_seeds(0, 2))
+    obs = gen.observe(20, np.radians([0.0, 120.0]))
+    # Run 0 faces 0°: o1 (10°) in view, o2 (120°) not; run 1 faces o2.
+    np.testing.assert_array_equal(obs.labels[0], [[1, 1], [2, 0]])
+    np.testing.assert_array_equal(obs.labels[1], [[1, 0], [2, 2]])
+    np.testing.assert_array_equal(obs.present[:, 1], [True, True])
+    assert not gen.observe(5, np.zeros(2)).present[:, 1].any()
+    np.testing.assert_array_equal(gen.visible(np.radians([40.0, 41.0]))[:, 0], [True, False])
+
+
+def test_error_rate_and_wrong_labels_follow_eq11():
+    """ε = 0.3 on a label of a 3-label set (∅ included): p(true) = 0.7, each of the two
+    others 0.15; checked over 1000 runs × 50 frames."""
+    scenario = small(error=0.3)
+    gen = LabelGenerator(scenario, run_seeds(1, 1000))
+    audio = np.stack([gen.observe(n, np.zeros(1000)).labels[:, 0, 0] for n in range(50)])
+    counts = np.bincount(audio.ravel(), minlength=3)  # ∅, talking, crackling
+    n = counts.sum()
+    low, high = stats.binomtest(int(n - counts[1]), int(n), 0.3).proportion_ci(0.99)
+    assert low <= 0.3 <= high
+    assert stats.chisquare(counts[[0, 2]]).pvalue > 0.001  # wrong labels uniform over the others
+
+
+def test_out_of_view_and_silent_labels_are_not_corrupted_by_default():
+    scenario = small(error=0.5)
+    empty = LabelGenerator(scenario, run_seeds(2, 200))
+    labels = np.stack([empty.observe(n, np.zeros(200)).labels for n in range(50)])
+    assert (labels[:, :, 1, 1] == 0).all()          # o2 never in view
+    assert (labels[:10, :, 1, :] == 0).all()        # o2 absent before frame 10
+    hallucinating = LabelGenerator(scenario, run_seeds(2, 200), corrupt_empty=True)
+    labels = np.stack([hallucinating.observe(n, np.zeros(200)).labels for n in range(10, 50)])
+    assert 0.4 < np.mean(labels[:, :, 1, 1] != 0) < 0.6
+
+
+def test_results_do_not_depend_on_the_batch_size(fire):
+    seeds = run_seeds(5, 12)
+    scenario = fire.with_error_rate(0.4)
+    reference = simulate(scenario, ["dynamic", "binary"], seeds, batch_size=12)
+    for batch_size in (1, 5):
+        other = simulate(scenario, ["dynamic", "binary"], seeds, batch_size=batch_size)
+        for name in reference:
+            np.testing.assert_array_equal(other[name].focus, reference[name].focus)
+            np.testing.assert_array_equal(other[name].yaw, reference[name].yaw)
+
+
+def test_same_seed_same_runs_and_other_seed_other_runs(fire):
+    scenario = fire.with_error_rate(0.4)
+    a = simulate(scenario, "binary", run_seeds(3, 4))["binary"]
+    b = simulate(scenario, "binary", run_seeds(3, 4))["binary"]
+    c = simulate(scenario, "binary", run_seeds(4, 4))["binary"]
+    np.testing.assert_array_equal(a.focus, b.focus)
+    assert not np.array_equal(a.focus, c.focus)
+
+
+@settings(max_examples=6, deadline=None)
+@given(st.integers(0, 2**31), st.sampled_from(["dynamic", "binary"]))
+def test_without_errors_a_run_follows_the_ideal_schedule(fire, seed, strategy):
+    scenario = fire.with_error_rate(0.0)
+    run = simulate(scenario, strategy, run_seeds(seed, 1))[strategy]
+    assert count_moves(run.focus[0]) == scenario.ideal_moves
+    # Off the ideal only during the decision time after each event (5 frames at most).
+    off = run.focus[0] != scenario.ideal_focus
+    events = ideal_events(scenario.ideal_focus)
+    allowed = np.zeros_like(off)
+    for onset in events.onset:
+        allowed[onset:onset + 5] = True
+    assert not (off & ~allowed).any()
+
+
+def test_head_speed_limit_delays_facing(fire):
+    raw_speed = np.radians(60.0)
+    from dataclasses import replace
+    slow = replace(fire.with_error_rate(0.0), max_speed=raw_speed)
+    run = simulate(slow, "binary", run_seeds(0, 1))["binary"]
+    steps = np.abs(wrap_angle(np.diff(run.yaw[0].astype(float))))
+    assert steps.max() <= raw_speed * fire.frame_s + 1e-6
+    instant = simulate(fire.with_error_rate(0.0), "binary", run_seeds(0, 1))["binary"]
+    slow_stats = summarise(slow, run.focus, run.yaw)
+    fast_stats = summarise(fire, instant.focus, instant.yaw)
+    # o1 at 50° from rest needs 50/60 s ≈ 42 frames more than an instant turn.
+    assert slow_stats["latency_frames_mean"] > fast_stats["latency_frames_mean"] + 20
+
+
+def test_summary_counts_moves_and_time_on_target(fire):
+    focus = np.asarray(fire.ideal_focus)[None].astype(np.int8)
+    yaw = np.where(focus >= 0, fire.azimuths[np.maximum(focus, 0)], fire.rest_azimuth)
+    result = summarise(fire, focus, yaw)
+    assert result["mean_moves"] == fire.ideal_moves == 4
+    assert result["on_target_fraction"] == 1.0
+    assert result["latency_frames_mean"] == 0.0
+
+
+@pytest.mark.slow
+def test_paper_direction_of_effect_at_40_percent(fire):
+    """The paper's claim at ε = 0.4 over 1000 runs: the dynamic weighting moves the head far
+    less than the binary one, with a far smaller variance; the reflex is on target less."""
+    runs = simulate(fire.with_error_rate(0.4), ["dynamic", "binary", "reflex"], run_seeds(0, 1000))
+    s = {name: summarise(fire, r.focus, r.yaw) for name, r in runs.items()}
+    assert s["binary"]["mean_moves"] >= 1.5 * fire.ideal_moves
+    assert s["binary"]["var_moves"] >= 2
+    assert s["dynamic"]["mean_moves"] < s["binary"]["mean_moves"] / 10
+    assert s["dynamic"]["var_moves"] < s["binary"]["var_moves"] / 10
+    assert s["reflex"]["on_target_fraction"] < s["dynamic"]["on_target_fraction"]

@@ -1,0 +1,146 @@
+"""``dwmod reproduce`` end to end, its outputs, determinism and bad input."""
+
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+
+from sim.cli import main
+from sim.scenario import bundled_scenario_path
+
+FIRE = bundled_scenario_path("fire")
+
+
+def reproduce(tmp_path, *args, out="out"):
+    return main(["reproduce", "--out", str(tmp_path / out), *args])
+
+
+def test_table_files_and_results(tmp_path, capsys):
+    assert reproduce(tmp_path, "--runs", "20", "--seed", "3") == 0
+    printed = capsys.readouterr()
+    lines = printed.out.strip().splitlines()
+    assert lines[0] == "Scenario 'fire', 20 runs, ε = 0.4, seed 3"
+    assert [line.split()[0] for line in lines[3:7]] == ["ideal", "binary", "dynamic", "reflex"]
+    assert "10.3" in lines[4] and "6.1" in lines[5]
+    out = tmp_path / "out"
+    assert sorted(p.name for p in out.iterdir()) == [
+        "fig3_weights.png", "fig4_timeline.png", "fig5_mean_focus.png", "moves.csv",
+        "results.json"]
+    results = json.loads((out / "results.json").read_text())
+    assert results["scenario"] == "fire" and results["runs"] == 20
+    assert results["error_rate"] == 0.4 and results["seed"] == 3
+    assert results["ideal_moves"] == 4
+    for name in ("binary", "dynamic", "reflex"):
+        assert {"mean_moves", "var_moves", "on_target_fraction",
+                "latency_frames_mean"} <= set(results["strategies"][name])
+    csv = (out / "moves.csv").read_text().splitlines()
+    assert csv[0] == "run,binary,dynamic,reflex" and len(csv) == 21
+    assert (out / "fig5_mean_focus.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_same_seed_identical_results_whatever_the_batch_size(tmp_path, capsys):
+    for out, batch in (("a", "16"), ("b", "16"), ("c", "5")):
+        assert reproduce(tmp_path, "--runs", "16", "--batch-size", batch, out=out) == 0
+    a, b, c = ((tmp_path / o / "results.json").read_bytes() for o in "abc")
+    assert a == b == c
+    assert reproduce(tmp_path, "--runs", "16", "--seed", "1", out="d") == 0
+    assert (tmp_path / "d" / "results.json").read_bytes() != a
+
+
+def test_sweep_and_model_options(tmp_path, capsys):
+    assert reproduce(tmp_path, "--runs", "4", "--sweep", "--set", "idle=rest",
+                     "--set", "window_frames=4", "--set", "labelling=window") == 0
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert results["sweep"]["error_rates"] == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
+    assert len(results["sweep"]["strategies"]["dynamic"]["mean_moves"]) == 7
+    assert results["model"]["idle"] == "rest" and results["model"]["window_frames"] == 4
+    assert (tmp_path / "out" / "sweep_moves_vs_error_rate.png").exists()
+
+
+def write_variant(tmp_path, change) -> Path:
+    raw = yaml.safe_load(FIRE.read_text())
+    change(raw)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+def set_label(raw):
+    raw["objects"][0]["labels"]["audio"][0][2] = "singing"
+
+
+def negative_interval(raw):
+    raw["objects"][1]["present"] = [-5, 100]
+
+
+def reversed_interval(raw):
+    raw["objects"][2]["labels"]["visual"][0] = [1500, 900, "fire"]
+
+
+def bad_rate(raw):
+    raw["error_rates"]["audio"] = 1.4
+
+
+def missing_field(raw):
+    del raw["objects"][3]["azimuth_deg"]
+
+
+def wrong_type(raw):
+    raw["n_frames"] = "two thousand"
+
+
+@pytest.mark.parametrize("change, field, problem", [
+    (set_label, "objects[0].labels.audio[0][2] (label)", "unknown label 'singing'"),
+    (negative_interval, "objects[1].present[0] (start frame)", "must be >= 0, got -5"),
+    (reversed_interval, "objects[2].labels.visual[0]", "interval end 900 must be after its start 1500"),
+    (bad_rate, "error_rates.audio", "must be in [0, 1], got 1.4"),
+    (missing_field, "objects[3].azimuth_deg", "missing required field"),
+    (wrong_type, "n_frames", "must be an integer, got 'two thousand'"),
+])
+def test_bad_scenario_one_clear_message_exit_2_nothing_written(tmp_path, capsys, change, field, problem):
+    path = write_variant(tmp_path, change)
+    assert reproduce(tmp_path, "--scenario", str(path), "--runs", "2") == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0
+    assert err.startswith(f"dwmod reproduce: error: {path}: {field}: ")
+    assert problem in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_not_yaml_and_missing_file(tmp_path, capsys):
+    path = tmp_path / "garbage.yaml"
+    path.write_text("name: [unclosed\n  - : :\n")
+    assert reproduce(tmp_path, "--scenario", str(path)) == 2
+    assert f"{path}: (file): is not valid YAML at line" in capsys.readouterr().err
+    assert reproduce(tmp_path, "--scenario", str(tmp_path / "nope.yaml")) == 2
+    assert "nope.yaml: (file): no such file" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--error-rate", "1.5"], "command line: --error-rate: must be in [0, 1], got 1.5"),
+    (["--runs", "0"], "command line: --runs: must be >= 1, got 0"),
+    (["--set", "idle=sleep"], "ModelConfig.idle must be one of 'hold', 'rest', got 'sleep'"),
+    (["--set", "speed=3"], "command line: --set speed: unknown model option; known: count,"),
+    (["--set", "idle"], "command line: --set: expected OPTION=VALUE, got 'idle'"),
+    (["--set", "window_frames=many"], "command line: --set window_frames: 'many' is not an integer"),
+])
+def test_bad_command_line(tmp_path, capsys, args, message):
+    assert reproduce(tmp_path, *args) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_unwritable_output_is_refused_before_any_work(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["reproduce", "--out", str(blocker / "sub"), "--runs", "2"]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+def test_help_options_lists_every_option(capsys):
+    assert main(["reproduce", "--help-options"]) == 0
+    text = capsys.readouterr().out
+    for name in ("count", "comparison", "time_index", "idle", "labelling", "selection"):
+        assert name in text
