@@ -72,10 +72,13 @@ class LabelGenerator:
         self._sizes = np.array([len(m.labels) for m in scenario.modalities], dtype=np.int8)
         # Stored objects first, runs last, (T, J, [M,] B): the layout the model computes in.
         self._sensed_seen = true != 0                                   # (T, J, M)
-        present_tjb = np.repeat(self._present[..., None], B, axis=2)     # (T, J, B)
+        # The same for every run: broadcast views, no memory per run.
+        present_tjb = np.broadcast_to(self._present[..., None], (T, J, B))
         self._present_tjb = present_tjb
-        self._active_seen = present_tjb & self._sensed_seen[..., sound, None]
-        self._active_hidden = present_tjb & (hidden[..., sound, None] != 0)
+        self._active_seen = np.broadcast_to(
+            self._present[..., None] & self._sensed_seen[..., sound, None], (T, J, B))
+        self._active_hidden = np.broadcast_to(
+            self._present[..., None] & (hidden[..., sound, None] != 0), (T, J, B))
         # One uniform per (frame, object, modality) and run, from the run's own stream.
         rate_seen, rate_hidden = self._rates_for(true), self._rates_for(hidden)
         seen = np.empty((B, T, J, M), dtype=np.int8)
