@@ -20,6 +20,7 @@ COMMANDS = {
     "reproduce": ("sim.reproduce", "the paper's label-level evaluation, every strategy"),
     "render": ("sim.render", "the head camera's view beside a top-down map of a scenario"),
     "localise-eval": ("sim.localise_eval", "localisation-accuracy suite"),
+    "vision-eval": ("sim.vision_eval", "visual-label expert against the rendered ground truth"),
 }
 
 
