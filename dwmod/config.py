@@ -18,6 +18,7 @@ _CHOICES = {
     "labelling": ("frame", "window"),
     "members": ("environment", "present"),
     "selection": ("max_weight", "newest"),
+    "unperceived": ("keep", "category"),
 }
 
 
@@ -82,6 +83,13 @@ class ModelConfig:
         while the fire o3 is still incongruent, which the older object's larger weight
         would forbid. ``"max_weight"``: Algorithm 1's max_j w(o_j), ties to the smallest
         n. Ties keep the current focus in both.
+    unperceived : {"keep", "category"}
+        A frame on which every expert reports ∅ for a present object (silent and out of
+        view, or an error to ∅ while unseen). ``"keep"`` (default): it carries no
+        category information and the object keeps the category it had; one HTM version
+        leaves such (none, none) objects out of the counts likewise. ``"category"``: the
+        all-empty tuple is a category like any other (𝒜 and 𝒱 of Eq. 12 include ∅), so
+        a person falling silent out of view becomes the only object of its category.
     threshold : float
         Motor threshold of Eq. (10), in (0, 1); 0.98 in the paper.
     pool_similar : bool
@@ -100,6 +108,7 @@ class ModelConfig:
     window_frames: int = 10
     members: str = "environment"
     selection: str = "newest"
+    unperceived: str = "keep"
     alone_incongruent: bool = True
     threshold: float = 0.98
     pool_similar: bool = False

@@ -228,6 +228,41 @@ class DynamicWeighting:
             self._votes[..., rows] = 0
             self._votes[:, :, L, rows] = self.config.window_frames
 
+    def retire(self, slots: np.ndarray) -> None:
+        """Free object slots for new objects, keeping what their objects taught.
+
+        The retired objects stay counted in the current environment (their last
+        categories go into its memory, as if they were still there and absent), so a
+        closed loop with more objects over time than slots can reuse the slots of objects
+        long gone. A retired slot that holds the focus loses it; the head keeps its order.
+
+        Parameters
+        ----------
+        slots : np.ndarray of bool
+            ``(n_runs, n_objects)``: the slots to free.
+        """
+        mask = np.asarray(slots, dtype=bool).T
+        if mask.shape != self._member.shape:
+            raise ValueError(f"slots must have shape {(self.n_runs, self.n_objects)}, "
+                             f"got {mask.T.shape}")
+        if self.config.count != "observations" and mask.any():
+            self._add_memory(self._category_histogram(mask & self._counted_mask()))
+            self._has_memory = True
+        self._member[mask] = False
+        self._category[mask] = -1
+        self._incongruent[mask] = False
+        self._n[mask] = 0
+        self._was_active[mask] = False
+        holding = self.focus >= 0
+        lost = holding & mask[np.maximum(self.focus, 0), self._runs]
+        self.focus[lost] = -1
+        if self.config.labelling == "window":
+            L = self._votes.shape[2] - 1
+            j, b = np.nonzero(mask)
+            self._ring[:, j, :, b] = L
+            self._votes[j, :, :, b] = 0
+            self._votes[j, :, L, b] = self.config.window_frames
+
     # ------------------------------------------------------------------ one frame
     def step(self, obs: Observations) -> MotorOrder:
         """Advance every run by one frame (Algorithm 1) and return the motor order."""
@@ -241,8 +276,11 @@ class DynamicWeighting:
                       else np.asarray(obs.sensed, dtype=bool).transpose(1, 2, 0))
             labels = self._window_labels(labels, present, sensed)
         observed = self._encode(labels)
-        self._member |= present & (observed != 0)
+        perceived = observed != 0                  # at least one expert gave a label
+        self._member |= present & perceived
         update = present & self._member
+        if cfg.unperceived == "keep":
+            update &= perceived
         changed = update & (observed != self._category)
         np.copyto(self._category, observed, where=update)
 

@@ -290,3 +290,31 @@ def test_bad_inputs_are_rejected_with_the_field_named():
         ModelConfig(threshold=1.5)
     with pytest.raises(ValueError, match="n_runs must be an integer >= 1"):
         DynamicWeighting(LABELS, 2, n_runs=0)
+
+
+def test_retired_slots_are_free_and_their_objects_still_counted():
+    model = DynamicWeighting(LABELS, 3, strategy="binary")
+    model.step(obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)], azimuth=[0.1, 0.2, 0.3]))
+    assert model.focus[0] == 2
+    model.retire(np.array([[False, False, True]]))
+    assert not model.member[0, 2] and model.focus[0] == -1 and model.motor[0] == 0.3
+    # The slot now holds a new crackling object: with the old fire still counted,
+    # p(crackle) = 2/4 = K, congruent; a fresh model would call it incongruent (1/3 < 1/2).
+    out = model.step(obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)], azimuth=[0.1, 0.2, -0.5]))
+    assert not out.incongruent[0, 2]
+    fresh = DynamicWeighting(LABELS, 3, strategy="binary")
+    assert fresh.step(obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)])).incongruent[0, 2]
+
+
+def test_a_frame_with_no_label_at_all_keeps_the_category_by_default():
+    # Two talkers and a third that falls silent while unseen: (∅, ∅) carries no category
+    # information by default; read as a category, it makes the silent one unique.
+    talk = obs([(TALK, 0), (TALK, 0), (TALK, 0)])
+    silent = obs([(TALK, 0), (TALK, 0), (0, 0)])
+    keep = DynamicWeighting(LABELS, 3)
+    run_frames(keep, [talk] * 3)
+    assert not keep.step(silent).incongruent.any()
+    assert keep.category[0, 2] == CategorySpace(LABELS).encode(np.array([TALK, 0]))
+    literal = DynamicWeighting(LABELS, 3, config=ModelConfig(unperceived="category"))
+    run_frames(literal, [talk] * 3)
+    assert literal.step(silent).incongruent[0, 2]
