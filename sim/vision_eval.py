@@ -34,7 +34,8 @@ Scores:
 
 Headline numbers (``vision.json``) are measured at 160 × 120 on single objects fully in
 view (not cut by the side borders) at 1 to 4 m, ε(v) = 0; ``ms_per_frame`` is the mean
-time of one ``VisualLabelExpert.label`` call there.
+over those frames of the fastest of five timed ``VisualLabelExpert.label`` calls (in this
+process, OpenCV's threads as they are; ``benchmarks/bench_vision.py`` measures on one core).
 
 References
 ----------
@@ -70,6 +71,8 @@ INJECTED_MIN_LABELS = 10_000
 #: An object is in the headline set when at most this fraction of it is hidden.
 FULL_VIEW_MAX_OCCLUSION = 0.02
 ROOM_SIZE_M = 16.0
+#: ``ms_per_frame`` of a frame is the fastest of this many timed calls (warm caches).
+TIMED_REPEATS = 5
 
 
 @dataclass(frozen=True)
@@ -201,9 +204,13 @@ def evaluate_case(case: Case, expert: VisualLabelExpert, rng: np.random.Generato
         world.close()
     width, height = case.size
     min_area = expert.config.min_area_fraction * width * height
-    start = time.perf_counter()
     frame = expert.label(image.rgb, position, rotation, truth.azimuth_world, rng, origin=origin)
-    elapsed_ms = 1e3 * (time.perf_counter() - start)
+    timing_rng = np.random.default_rng(0)  # the timed repeats leave the error stream alone
+    elapsed_ms = math.inf
+    for _ in range(TIMED_REPEATS):
+        start = time.perf_counter()
+        expert.label(image.rgb, position, rotation, truth.azimuth_world, timing_rng, origin=origin)
+        elapsed_ms = min(elapsed_ms, 1e3 * (time.perf_counter() - start))
     names = expert.labels
     # which object each detection falls on: the one covering most of its bounding box
     falls_on = []
