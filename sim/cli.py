@@ -21,6 +21,7 @@ COMMANDS = {
     "render": ("sim.render", "the head camera's view beside a top-down map of a scenario"),
     "localise-eval": ("sim.localise_eval", "localisation-accuracy suite"),
     "vision-eval": ("sim.vision_eval", "visual-label expert against the rendered ground truth"),
+    "cosim": ("sim.cosim_run", "closed-loop co-simulation: DWmod turns the PyBullet head"),
 }
 
 

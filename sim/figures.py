@@ -143,3 +143,53 @@ def moves_versus_error_rate(rates: np.ndarray, stats: dict[str, dict[str, list]]
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, which="both")
     return _png(fig)
+
+
+def head_yaw_over_truth(scenario: Scenario, run, strategy: str) -> bytes:
+    """Co-simulation, one run: the head's yaw and DWmod's order over the objects' true
+    azimuths (which move for walking bodies), with the ideal target shaded."""
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    T = run.yaw.size
+    t = np.arange(T) * scenario.frame_s
+    for k, obj in enumerate(scenario.objects):
+        ax.plot(t, np.degrees(run.true_azimuth[:, k]), linewidth=6, alpha=0.25,
+                label=f"o{obj.id} {obj.name} (true)")
+    ax.plot(t, np.degrees(run.motor), color="0.3", linewidth=0.8, linestyle="--",
+            label="motor order θ_m")
+    ax.plot(t, np.degrees(run.yaw), color="black", linewidth=1.4, label="head yaw")
+    ax.set_xlim(0, T * scenario.frame_s)
+    ax.set_ylim(-180, 180)
+    ax.set_yticks(range(-180, 181, 45))
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("world azimuth (deg, +left)")
+    ax.set_title(f"Co-simulation, {strategy}: head yaw over the objects' true azimuths (run 0)")
+    ax.legend(loc="lower left", fontsize=7, ncol=3)
+    ax.grid(alpha=0.3)
+    return _png(fig)
+
+
+def cosim_focus(scenario: Scenario, runs_by_strategy: dict) -> bytes:
+    """Co-simulation: the mean focused object number (0 = none) over runs, per strategy,
+    beside the ideal schedule (Fig. 5 style)."""
+    ids = np.array([0] + [o.id for o in scenario.objects])
+    fig = Figure(figsize=(10, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    frames = np.arange(scenario.n_frames)
+    ax.plot(frames, ids[scenario.ideal_focus + 1], "--", color=STRATEGY_COLOURS["ideal"],
+            linewidth=2, label="ideal")
+    for name, runs in runs_by_strategy.items():
+        if not runs:
+            continue
+        T = min(r.focus_object.size for r in runs)
+        mean = np.mean([r.focus_object[:T] for r in runs], axis=0)
+        ax.plot(frames[:T], mean, color=STRATEGY_COLOURS.get(name), linewidth=1.2,
+                label=f"{name} ({len(runs)} runs)")
+    ax.set_yticks(ids, ["none"] + [f"o{i}" for i in ids[1:]])
+    ax.set_xlim(0, scenario.n_frames)
+    ax.set_xlabel(f"frame n ({scenario.frame_s * 1000:g} ms each)")
+    ax.set_ylabel("object behind the focused track (mean)")
+    ax.set_title("Co-simulation: focused object over time")
+    ax.legend(loc="upper left", fontsize=8)
+    ax.grid(alpha=0.3)
+    return _png(fig)

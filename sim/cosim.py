@@ -1,0 +1,469 @@
+"""The closed loop of the co-simulation: DWmod turns the PyBullet head from its own ears
+and eyes.
+
+One call of :meth:`CoSimulation.step` is one 20 ms frame, and reads top to bottom as the
+data flows, one object per stage:
+
+1. **world** — physics substeps; bodies move, appear, disappear (:class:`sim.world.World`);
+2. **ears** — each sounding object's source emits a frame, rendered at the two
+   microphones from their PyBullet poses (:class:`sim.binaural.BinauralRenderer`);
+3. **localisation** — GCC-PHAT/ILD cues and Kalman tracks in world azimuth
+   (:class:`robot.localisation.LocalisationExpert`);
+4. **audio labels** — the sound class behind each track, with errors at ε(a)
+   (:class:`robot.audio_labels.AudioLabelExpert`);
+5. **eyes** — every ``camera_every`` frames the head camera renders and the visual
+   expert labels each track from the image, with errors at ε(v)
+   (:class:`robot.vision.VisualLabelExpert`); between renders a track keeps its last
+   visual label;
+6. **objects** — tracks become DWmod's object slots: a slot per track, a new object at
+   track birth (:class:`TrackSlots`);
+7. **model** — DWmod's motor order, a world azimuth (:class:`dwmod.DynamicWeighting`);
+8. **joints** — the order becomes the neck yaw target, reached under the head's velocity
+   limit during the next frame's physics.
+
+The frame rate (20 ms) and the physics step (``physics_substeps`` per frame) stay apart,
+as dm_control keeps its control and physics rates. Every random stream is spawned from the
+run's seed: world, each source, the background noise, each label expert.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dwmod import DynamicWeighting, ModelConfig, Observations
+from robot.audio_labels import AudioLabelConfig, AudioLabelExpert
+from robot.binaural_model import head_yaw_from_rotation
+from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfig
+from robot.vision import VisionConfig, VisualLabelExpert
+from sim.binaural import BinauralConfig, BinauralRenderer
+from sim.gepe import wrap_angle
+from sim.scenario import Scenario
+from sim.sources import make_source
+from sim.world import World
+
+#: Default source levels at 1 m, dB SPL, per sound class: conversational speech, a shout,
+#: a crackling fire, footsteps, broadband noise.
+DEFAULT_LEVELS_DB_SPL = {"talking": 62.0, "yelling": 80.0, "crackling": 66.0,
+                         "footsteps": 58.0, "noise": 60.0}
+#: Where an absent object's (silent) source is parked for the renderer, m, from the head.
+_PARKED_OFFSET = np.array([3.0, 0.0, 0.0])
+
+
+@dataclass(frozen=True)
+class CosimConfig:
+    """Settings of one co-simulation run.
+
+    Attributes
+    ----------
+    strategy : str
+        ``dynamic``, ``binary`` or ``reflex``.
+    model : ModelConfig
+        DWmod's options.
+    error_rate : float or None
+        ε of both label experts for every object; ``None`` keeps the scenario's.
+    fs : float
+        Audio sampling rate, Hz (>= 8000).
+    snr_db : float
+        Diffuse background noise level: ``snr_reference_db_spl - snr_db``.
+    snr_reference_db_spl : float
+        Level the SNR refers to, dB SPL (a talker at 1 m by default).
+    camera_every : int
+        Render the head camera every k-th frame (1: every 20 ms frame; 5: 10 Hz).
+    n_slots : int
+        DWmod object slots; a track that finds none takes the slot of the track gone the
+        longest.
+    levels_db_spl : dict
+        Source level at 1 m per sound class, dB SPL.
+    truth_gate : float
+        Largest azimuth difference, rad, for the simulation to say which source a track
+        follows (ground truth for the audio-label expert and the evaluation).
+    reid_gate : float
+        A new track born this close (rad) to where a track now gone was last seen
+        continues that track's object (see :class:`TrackSlots`).
+    activity_hangover_s : float
+        A track counts as sounding until this long after its last measurement, s (for
+        the sound onsets the reflex strategy reacts to).
+    keep_audio : bool
+        Keep the ear signals of the run (for the WAV file).
+    keep_images : bool
+        Keep every rendered camera image (for the video).
+    """
+
+    strategy: str = "dynamic"
+    model: ModelConfig = field(default_factory=ModelConfig)
+    error_rate: float | None = None
+    fs: float = 16000.0
+    snr_db: float = 20.0
+    snr_reference_db_spl: float = 62.0
+    camera_every: int = 1
+    n_slots: int = 8
+    levels_db_spl: dict = field(default_factory=lambda: dict(DEFAULT_LEVELS_DB_SPL))
+    truth_gate: float = math.radians(20.0)
+    reid_gate: float = math.radians(10.0)
+    activity_hangover_s: float = 0.3
+    keep_audio: bool = False
+    keep_images: bool = False
+
+    def __post_init__(self):
+        from dwmod import STRATEGIES
+
+        if self.strategy not in STRATEGIES:
+            raise ValueError(f"CosimConfig.strategy must be one of {', '.join(STRATEGIES)}, "
+                             f"got {self.strategy!r}")
+        if self.error_rate is not None and not (0.0 <= self.error_rate <= 1.0):
+            raise ValueError(f"CosimConfig.error_rate must be in [0, 1], got {self.error_rate!r}")
+        if isinstance(self.camera_every, bool) or not isinstance(self.camera_every, int) \
+                or self.camera_every < 1:
+            raise ValueError(f"CosimConfig.camera_every must be an integer >= 1, "
+                             f"got {self.camera_every!r}")
+        if isinstance(self.n_slots, bool) or not isinstance(self.n_slots, int) or self.n_slots < 1:
+            raise ValueError(f"CosimConfig.n_slots must be an integer >= 1, got {self.n_slots!r}")
+
+
+@dataclass(frozen=True)
+class FrameRecord:
+    """What one frame of the loop logs.
+
+    Attributes
+    ----------
+    frame : int
+    head_yaw : float
+        Neck yaw at the end of the frame's physics, world rad.
+    motor : float
+        DWmod's motor order θ_m, world rad.
+    focus_slot : int
+        DWmod object slot the order comes from (the attended object), -1 for none.
+    focus_track : int
+        Id of the track now in that slot, -1 for none.
+    focus_object : int
+        Scenario id of the object that track follows (ground truth), 0 for none.
+    triggered : bool
+    tracks : tuple
+        ``(track id, world azimuth rad, active, audio label, visual label, weight,
+        object id)`` per confirmed track.
+    true_azimuth : np.ndarray
+        World azimuth of every scenario object from the head, rad, NaN when absent,
+        ``(n_objects,)``.
+    """
+
+    frame: int
+    head_yaw: float
+    motor: float
+    focus_slot: int
+    focus_track: int
+    focus_object: int
+    triggered: bool
+    tracks: tuple
+    true_azimuth: np.ndarray
+
+
+class SoundScene:
+    """The sound every scenario object emits: one seeded source per sound class it uses,
+    sounding while the object is present and its true audio label is that class.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    fs : float
+        Sampling rate, Hz.
+    levels_db_spl : dict
+        Level at 1 m per class, dB SPL.
+    seeds : sequence of np.random.SeedSequence
+        One per object.
+    """
+
+    def __init__(self, scenario: Scenario, fs: float, levels_db_spl: dict, seeds):
+        names = [m.name for m in scenario.modalities]
+        self.audio = scenario.modalities[names.index("audio") if "audio" in names else 0]
+        self._tracks = [o.labels[names.index(self.audio.name)] for o in scenario.objects]
+        self._sources = []
+        for track, seq in zip(self._tracks, seeds):
+            classes = sorted({int(k) for k in np.unique(track)} - {0})
+            rngs = seq.spawn(len(classes))
+            sources = {}
+            for label, rng_seq in zip(classes, rngs):
+                kind = self.audio.labels[label]
+                level = levels_db_spl.get(kind, levels_db_spl.get("noise", 60.0))
+                sources[label] = make_source(kind if kind in DEFAULT_LEVELS_DB_SPL else "noise",
+                                             fs, level, np.random.default_rng(rng_seq))
+            self._sources.append(sources)
+
+    def classes_at(self, frame: int) -> list[str | None]:
+        """True sound class of each object at ``frame`` (``None`` when silent)."""
+        n = min(frame, len(self._tracks[0]) - 1)
+        return [self.audio.labels[int(t[n])] if t[n] else None for t in self._tracks]
+
+    def next_frame(self, frame: int, n_samples: int) -> tuple[np.ndarray, np.ndarray]:
+        """Signals ``(n_objects, n_samples)`` in Pa at 1 m, and which objects sound."""
+        n = min(frame, len(self._tracks[0]) - 1)
+        signals = np.zeros((len(self._sources), n_samples))
+        sounding = np.zeros(len(self._sources), dtype=bool)
+        for k, (track, sources) in enumerate(zip(self._tracks, self._sources)):
+            label = int(track[n])
+            if label:
+                signals[k] = sources[label].next_frame(n_samples)
+                sounding[k] = True
+        return signals, sounding
+
+
+class TrackSlots:
+    """Tracks → DWmod object slots, with object identity kept across track breaks.
+
+    A track keeps its slot for life. A new track born within ``reid_gate`` of a live
+    track that holds a slot is a second track of that object and gets none (it takes the
+    slot over if it outlives the first). A new track born within ``reid_gate`` of where a
+    track now gone was last seen continues that object (same slot: sources do not jump,
+    and a talker's track breaking in a pause, or a track re-born after a head turn,
+    is the same object); otherwise it takes an empty slot, a new object. When every slot
+    is held, the slot of the track gone the longest is retired from the model (its object
+    stays counted in the environment) and reused.
+
+    Parameters
+    ----------
+    n_slots : int
+    reid_gate : float
+        rad.
+    """
+
+    def __init__(self, n_slots: int, reid_gate: float):
+        self.n_slots = n_slots
+        self.reid_gate = reid_gate
+        self.track_of_slot = np.full(n_slots, -1, dtype=np.int64)
+        self._last_seen = np.full(n_slots, -1, dtype=np.int64)
+        self._last_azimuth = np.zeros(n_slots)
+
+    def assign(self, track_ids, azimuths, frame: int) -> tuple[np.ndarray, np.ndarray]:
+        """Slot of each track ``(n_tracks,)`` (-1 for a second track of an object already
+        held), and the slots whose objects must be retired before the new tracks take them
+        ``(n_slots,)`` bool.
+
+        Parameters
+        ----------
+        track_ids : sequence of int
+        azimuths : np.ndarray
+            World azimuth of each track, rad, ``(n_tracks,)``.
+        frame : int
+        """
+        freed = np.zeros(self.n_slots, dtype=bool)
+        slots = np.full(len(track_ids), -1, dtype=np.int64)
+        alive = np.isin(self.track_of_slot, np.asarray(track_ids, dtype=np.int64))
+        for k, track in enumerate(track_ids):
+            held = np.flatnonzero(self.track_of_slot == track)
+            if held.size:
+                slots[k] = held[0]
+        held_now = slots >= 0
+        for k in np.flatnonzero(slots < 0):
+            gone = (self.track_of_slot >= 0) & ~alive
+            gap = np.abs(wrap_angle(azimuths[k] - self._last_azimuth))
+            if ((gap <= self.reid_gate) & alive).any() and held_now.any():
+                continue                                       # a second track of an object
+            nearby = np.flatnonzero(gone & (gap <= self.reid_gate))
+            empty = np.flatnonzero(self.track_of_slot < 0)
+            if nearby.size:
+                slot = nearby[np.argmin(gap[nearby])]         # the same object, re-found
+            elif empty.size:
+                slot = empty[0]                                # a new object
+            else:
+                candidates = np.flatnonzero(gone) if gone.any() else np.arange(self.n_slots)
+                slot = candidates[np.argmin(self._last_seen[candidates])]
+                freed[slot] = True                             # a new object, old retired
+            self.track_of_slot[slot] = track_ids[k]
+            alive[slot] = True
+            slots[k] = slot
+        given = slots >= 0
+        self._last_seen[slots[given]] = frame
+        self._last_azimuth[slots[given]] = azimuths[given]
+        return slots, freed
+
+
+class CoSimulation:
+    """One co-simulation run of a physical scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        With physical fields, or label-level (default bodies are used).
+    config : CosimConfig
+    seed : np.random.SeedSequence
+        The run's seed; every stream of the run is spawned from it.
+    """
+
+    def __init__(self, scenario: Scenario, config: CosimConfig, seed: np.random.SeedSequence):
+        if config.error_rate is not None:
+            scenario = scenario.with_error_rate(config.error_rate)
+        self.scenario = scenario
+        self.config = config
+        world_seed, sound_seed, noise_seed, audio_seed, visual_seed = seed.spawn(5)
+        self.world = World(scenario, np.random.default_rng(world_seed))
+        self.head = self.world.head
+        self.n_samples = int(round(config.fs * scenario.frame_s))
+        self.sounds = SoundScene(scenario, config.fs, config.levels_db_spl,
+                                 sound_seed.spawn(scenario.n_objects))
+        self.renderer = BinauralRenderer(
+            scenario.n_objects,
+            BinauralConfig(fs=config.fs, snr_db=config.snr_db,
+                           snr_reference_db_spl=config.snr_reference_db_spl),
+            np.random.default_rng(noise_seed))
+        self.localiser = LocalisationExpert(LocaliserConfig(fs=config.fs),
+                                            TrackerConfig(frame_s=scenario.frame_s))
+        names = [m.name for m in scenario.modalities]
+        self._audio_m = names.index("audio") if "audio" in names else 0
+        visual = [k for k, m in enumerate(scenario.modalities) if m.needs_view]
+        self._visual_m = visual[0] if visual else None
+        rates = scenario.error_rate_table()                     # (J, M, L)
+        self.audio_expert = AudioLabelExpert(AudioLabelConfig(
+            labels=scenario.modalities[self._audio_m].labels,
+            error_rate=_one_rate(rates[:, self._audio_m], scenario.modalities[self._audio_m])))
+        self._audio_rng = np.random.default_rng(audio_seed)
+        self.visual_expert = None
+        if self._visual_m is not None:
+            self.visual_expert = VisualLabelExpert(
+                VisionConfig(labels=scenario.modalities[self._visual_m].labels,
+                             error_rate=_one_rate(rates[:, self._visual_m],
+                                                  scenario.modalities[self._visual_m])),
+                self.head.camera)
+        self._visual_rng = np.random.default_rng(visual_seed)
+        self._visual_of_track: dict[int, int] = {}
+        self.slots = TrackSlots(config.n_slots, config.reid_gate)
+        label_counts = [len(m.labels) for m in scenario.modalities]
+        self.model = DynamicWeighting(label_counts, config.n_slots, 1, config.strategy,
+                                      config.model, rest_azimuth=scenario.rest_azimuth)
+        self.frame = 0
+        self.audio: list[np.ndarray] = []
+        self.images: list[tuple[int, np.ndarray]] = []
+
+    def close(self) -> None:
+        self.world.close()
+
+    def step(self) -> FrameRecord:
+        """One 20 ms frame of the closed loop (see the module docstring)."""
+        cfg, n = self.config, self.frame
+        # 1. world: physics substeps; bodies move, appear, disappear.
+        self.world.step_frame()
+        truth = self.world.ground_truth()
+        # 2. ears: the sounding sources at the microphones' poses.
+        signals, sounding = self.sounds.next_frame(n, self.n_samples)
+        sounding &= truth.present
+        head_position, rotation = self.head.head_pose_world()
+        positions = np.where(truth.present[:, None], truth.position_world,
+                             head_position + _PARKED_OFFSET)
+        mics = self.head.microphone_positions_world()
+        ears = self.renderer.render_frame(signals, positions, mics, rotation, active=sounding)
+        if cfg.keep_audio:
+            self.audio.append(ears.astype(np.float32))
+        # 3. localisation: tracks in world azimuth.
+        tracks = self.localiser.process(ears, head_yaw_from_rotation(rotation)).tracks
+        azimuths = np.array([t.azimuth_world for t in tracks], dtype=float)
+        followed = self._followed_objects(azimuths, truth, sounding)
+        # 4. audio labels: the class of the source behind each track.
+        classes = self.sounds.classes_at(n)
+        source_class = [classes[k] if k >= 0 else None for k in followed]
+        track_sounding = np.array([k >= 0 and bool(sounding[k]) for k in followed], dtype=bool)
+        audio = self.audio_expert.label(source_class, track_sounding, self._audio_rng)
+        # 5. eyes: render every camera_every frames; labels per track from the image.
+        visual = self._visual_labels(tracks, azimuths, n)
+        # 6. objects: a model slot per track.
+        slots, freed = self.slots.assign([t.id for t in tracks], azimuths, n)
+        if freed.any():
+            self.model.retire(freed[None])
+        observations = self._observations(tracks, slots, audio.labels, audio.sensed, visual)
+        # 7. model: the motor order.
+        order = self.model.step(observations)
+        # 8. joints: the order becomes the neck yaw target, under the velocity limit.
+        self.head.set_target(float(wrap_angle(order.azimuth[0])))  # the base faces +x
+        self.frame += 1
+        weights = order.weights[0]
+        focus_slot = int(order.focus[0])
+        focus_track = int(self.slots.track_of_slot[focus_slot]) if focus_slot >= 0 else -1
+        object_ids = self.scenario.objects
+        focus_object = 0
+        records = []
+        for k, (track, slot) in enumerate(zip(tracks, slots)):
+            obj = object_ids[followed[k]].id if followed[k] >= 0 else 0
+            if track.id == focus_track:
+                focus_object = obj
+            records.append((track.id, track.azimuth_world, track.active, int(audio.labels[k]),
+                            int(visual[k]), float(weights[slot]) if slot >= 0 else float("nan"),
+                            obj))
+        yaw, _ = self.head.joint_angles()
+        return FrameRecord(frame=n, head_yaw=float(yaw),
+                           motor=float(order.azimuth[0]), focus_slot=focus_slot,
+                           focus_track=focus_track,
+                           focus_object=focus_object, triggered=bool(order.triggered[0]),
+                           tracks=tuple(records),
+                           true_azimuth=np.where(truth.present, truth.azimuth_world, np.nan))
+
+    # ------------------------------------------------------------------ stages
+    def _followed_objects(self, azimuths: np.ndarray, truth, sounding) -> np.ndarray:
+        """Ground truth: index of the object each track follows, -1 for none (the nearest
+        sounding object within ``truth_gate``)."""
+        followed = np.full(azimuths.size, -1, dtype=np.int64)
+        if azimuths.size == 0 or not sounding.any():
+            return followed
+        candidates = np.flatnonzero(sounding)
+        gap = np.abs(wrap_angle(azimuths[:, None] - truth.azimuth_world[candidates][None]))
+        best = np.argmin(gap, axis=1)
+        close = gap[np.arange(azimuths.size), best] <= self.config.truth_gate
+        followed[close] = candidates[best[close]]
+        return followed
+
+    def _visual_labels(self, tracks, azimuths: np.ndarray, n: int) -> np.ndarray:
+        """Visual label per track: from a new image every ``camera_every`` frames, else the
+        track's label from the last image."""
+        if self.visual_expert is None:
+            return np.zeros(len(tracks), dtype=np.int64)
+        if n % self.config.camera_every == 0:
+            image = self.world.render(segmentation=False)
+            if self.config.keep_images:
+                self.images.append((n, image.rgb))
+            position, rotation = self.head.camera_pose_world()
+            origin, _ = self.head.head_pose_world()
+            frame = self.visual_expert.label(image.rgb, position, rotation, azimuths,
+                                             self._visual_rng, origin=origin)
+            self._visual_of_track = {t.id: int(v) for t, v in zip(tracks, frame.labels)}
+        return np.array([self._visual_of_track.get(t.id, 0) for t in tracks], dtype=np.int64)
+
+    def _observations(self, tracks, slots, audio_labels, audio_sensed, visual) -> Observations:
+        J, M = self.config.n_slots, self.scenario.n_modalities
+        azimuth = np.zeros((1, J))
+        labels = np.zeros((1, J, M), dtype=np.int64)
+        present = np.zeros((1, J), dtype=bool)
+        active = np.zeros((1, J), dtype=bool)
+        for k, (track, slot) in enumerate(zip(tracks, slots)):
+            if slot < 0:
+                continue
+            azimuth[0, slot] = track.azimuth_world
+            labels[0, slot, self._audio_m] = audio_labels[k]
+            if self._visual_m is not None:
+                labels[0, slot, self._visual_m] = visual[k]
+            present[0, slot] = True
+            # Sound activity with a hangover, as voice-activity detectors have: a talker's
+            # syllables are one sound, not an onset each.
+            active[0, slot] = track.silent_s <= self.config.activity_hangover_s
+        return Observations(azimuth=azimuth, labels=labels, present=present, active=active)
+
+
+def _one_rate(rates: np.ndarray, modality) -> float | tuple[float, ...]:
+    """The ε the physical expert of a modality takes: one, or one per true label.
+
+    Parameters
+    ----------
+    rates : np.ndarray
+        The scenario's ε per object and true label, ``(n_objects, max_labels)``.
+
+    Raises
+    ------
+    ValueError
+        When objects have different rates: the physical experts do not know which object
+        they are looking at, so per-object rates exist at the label level only.
+    """
+    rates = rates[:, :len(modality.labels)]
+    if not np.all(rates == rates[:1]):
+        raise ValueError(f"error rates of the {modality.name!r} modality differ between "
+                         "objects; the co-simulation's experts take one rate per label "
+                         "(use --error-rate, or per-label rates)")
+    row = rates[0]
+    return float(row[0]) if np.all(row == row[0]) else tuple(float(x) for x in row)

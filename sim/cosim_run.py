@@ -1,0 +1,458 @@
+"""``dwmod cosim``: seeded co-simulation runs, their metrics, logs, plots, audio and video.
+
+Each run is one :class:`sim.cosim.CoSimulation` of the scenario, seeded with its own child
+of ``np.random.SeedSequence(seed).spawn(runs)``; every strategy runs on the same seeds.
+Runs are independent, so they go to ``--workers`` local processes and the results do not
+depend on how many there are. Written to ``--out`` (atomically; on Ctrl-C, what was logged
+so far, complete, with ``"interrupted": true`` in ``metrics.json``):
+
+- ``log_<strategy>.csv``: one row per run and frame (head yaw, motor order, focus, tracks
+  with their labels and weights, ground-truth azimuths);
+- ``metrics.json``: per strategy, head movements (mean, population variance), time on
+  target, latency, fire turns within 1 s, localisation error of the attended object before
+  and after the head turns to it; the real-time factor; the same scenario at the label
+  level for comparison;
+- ``head_yaw_<strategy>.png`` (run 0: head yaw over the objects' true azimuths),
+  ``focus_timeline.png`` (mean focused object over runs, as the paper's Fig. 5);
+- ``audio_<strategy>.wav`` (run 0's ears, 16-bit, left channel first);
+- with ``--video``, ``video.mp4`` (run 0 of the first strategy: the camera view beside a
+  top-down map).
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as futures
+import csv
+import io
+import json
+import math
+import multiprocessing
+import os
+import signal
+import sys
+import time
+from dataclasses import asdict, dataclass, replace
+
+import numpy as np
+
+from sim.errors import InputError
+from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
+from sim.scenario import Scenario, count_moves, load_scenario
+
+STRATEGY_ORDER = ("dynamic", "binary", "reflex")
+#: Tolerance of "facing" an object in the co-simulation (and in its label-level twin):
+#: the head points at a localisation estimate, a few degrees off the true azimuth.
+FACING_TOLERANCE = math.radians(10.0)
+#: Window before the turn and after the arrival over which the attended object's
+#: localisation error is averaged, frames (0.5 s).
+ERROR_WINDOW = 25
+
+
+@dataclass
+class RunResult:
+    """Per-frame record of one run (arrays over frames ``(T,)`` unless said)."""
+
+    strategy: str
+    run: int
+    yaw: np.ndarray
+    motor: np.ndarray
+    focus_slot: np.ndarray
+    focus_track: np.ndarray
+    focus_object: np.ndarray
+    triggered: np.ndarray
+    true_azimuth: np.ndarray          # (T, n_objects), NaN when absent
+    attended_azimuth: np.ndarray      # the focused track's azimuth, NaN without focus
+    log_rows: list
+    wall_s: float
+    interrupted: bool = False
+    audio: np.ndarray | None = None   # (2, n) float32
+    images: list | None = None        # [(frame, rgb)]
+
+
+def simulate_run(task: tuple) -> RunResult:
+    """One run; a top-level function so worker processes can take it."""
+    from sim.cosim import CoSimulation
+
+    scenario, config, strategy, run, seed = task
+    sim = CoSimulation(scenario, config, seed)
+    T = scenario.n_frames
+    yaw = np.full(T, np.nan)
+    motor = np.full(T, np.nan)
+    focus_slot = np.full(T, -1, dtype=np.int64)
+    focus_track = np.full(T, -1, dtype=np.int64)
+    focus_object = np.zeros(T, dtype=np.int64)
+    triggered = np.zeros(T, dtype=bool)
+    true_azimuth = np.full((T, scenario.n_objects), np.nan)
+    attended = np.full(T, np.nan)
+    labels = [m.labels for m in scenario.modalities]
+    audio_m = next((k for k, m in enumerate(scenario.modalities) if m.name == "audio"), 0)
+    visual_m = next((k for k, m in enumerate(scenario.modalities) if m.needs_view), None)
+    rows = []
+    interrupted = False
+    start = time.perf_counter()
+    n_done = 0
+    try:
+        for n in range(T):
+            r = sim.step()
+            yaw[n], motor[n] = r.head_yaw, r.motor
+            focus_slot[n], focus_track[n] = r.focus_slot, r.focus_track
+            focus_object[n], triggered[n] = r.focus_object, r.triggered
+            true_azimuth[n] = r.true_azimuth
+            tracks = []
+            for track_id, azimuth, active, a, v, w, obj in r.tracks:
+                if track_id == r.focus_track:
+                    attended[n] = azimuth
+                tracks.append(f"{track_id}:{math.degrees(azimuth):.1f}:{int(active)}:"
+                              f"{labels[audio_m][a]}:{labels[visual_m][v] if visual_m is not None else ''}"
+                              f":{w:.3f}:{obj}")
+            rows.append([run, n, f"{n * scenario.frame_s:.2f}", f"{math.degrees(r.head_yaw):.2f}",
+                         f"{math.degrees(r.motor):.2f}", r.focus_slot, r.focus_track, r.focus_object,
+                         int(r.triggered), " ".join(tracks),
+                         *(f"{math.degrees(a):.2f}" if np.isfinite(a) else "" for a in r.true_azimuth)])
+            n_done = n + 1
+    except KeyboardInterrupt:
+        interrupted = True
+    wall = time.perf_counter() - start
+    audio = np.concatenate(sim.audio, axis=1) if sim.audio else None
+    images = sim.images if config.keep_images else None
+    sim.close()
+    cut = slice(0, n_done)
+    return RunResult(strategy, run, yaw[cut], motor[cut], focus_slot[cut], focus_track[cut],
+                     focus_object[cut],
+                     triggered[cut], true_azimuth[cut], attended[cut], rows, wall,
+                     interrupted, audio, images)
+
+
+# ------------------------------------------------------------------ metrics
+def facing(scenario: Scenario, yaw: np.ndarray, true_azimuth: np.ndarray, target: np.ndarray,
+           tolerance: float = FACING_TOLERANCE) -> np.ndarray:
+    """Whether the head faces ``target`` (object index per frame, -1 rest), ``(T,)``."""
+    T = yaw.size
+    goal = np.where(target >= 0, true_azimuth[np.arange(T), np.maximum(target, 0)],
+                    scenario.rest_azimuth)
+    with np.errstate(invalid="ignore"):
+        return np.cos(yaw - goal) >= math.cos(tolerance)
+
+
+def run_metrics(scenario: Scenario, result: RunResult) -> dict:
+    """Metrics of one run; see :func:`summarise_runs`."""
+    from sim.evaluation import ideal_events
+
+    T = result.yaw.size
+    ideal = np.asarray(scenario.ideal_focus)[:T]
+    on = facing(scenario, result.yaw, result.true_azimuth, ideal)
+    events = ideal_events(ideal)
+    latency = []
+    for onset, end in zip(events.onset, events.end):
+        hit = np.flatnonzero(on[onset:end])
+        latency.append(hit[0] * scenario.frame_s if hit.size else np.nan)
+    fires = [k for k, o in enumerate(scenario.objects)
+             if any("fire" in m.labels and (track == m.labels.index("fire")).any()
+                    for m, track in zip(scenario.modalities, o.labels))]
+    fire_turns = []
+    for k in fires:
+        onset = scenario.objects[k].present[0]
+        window = slice(onset, min(onset + int(round(1.0 / scenario.frame_s)) + 1, T))
+        if onset < T:
+            target = np.full(T, k)
+            fire_turns.append(bool(facing(scenario, result.yaw, result.true_azimuth, target)[window].any()))
+    before, after = attended_errors(scenario, result)
+    return {"moves": _moves(result),
+            "on_target_fraction": float(on.mean()) if T else float("nan"),
+            "latency_s": latency, "fire_turns": fire_turns,
+            "attended_error_before": before, "attended_error_after": after,
+            "realtime_factor": T * scenario.frame_s / result.wall_s if result.wall_s > 0 else float("nan")}
+
+
+def _moves(result: RunResult) -> int:
+    """Head movements: changes of the attended object (the model's focus slot)."""
+    return int(count_moves(result.focus_slot))
+
+
+def attended_errors(scenario: Scenario, result: RunResult) -> tuple[list, list]:
+    """Localisation error of the attended object before and after the head turns to it.
+
+    For every turn (the motor order switches to a track following object o), the mean
+    |wrap(track azimuth - true azimuth of o)| over the ``ERROR_WINDOW`` frames before the
+    order, and over the ``ERROR_WINDOW`` frames after the head has arrived (within 2° of
+    the order), while that track is still the focus; radians.
+    """
+    from sim.gepe import wrap_angle
+
+    T = result.yaw.size
+    changes = np.flatnonzero(np.diff(result.focus_slot, prepend=-1) != 0)
+    before, after = [], []
+    # Azimuth of every focused track, all frames: the track's estimate is in the log rows.
+    track_azimuth = _track_azimuths(result)
+    for start in changes:
+        track, obj = result.focus_track[start], result.focus_object[start]
+        if track < 0 or obj <= 0:
+            continue
+        k = next(i for i, o in enumerate(scenario.objects) if o.id == obj)
+        estimate = track_azimuth.get(int(track))
+        if estimate is None:
+            continue
+        pre = slice(max(0, start - ERROR_WINDOW), start)
+        err_pre = np.abs(wrap_angle(estimate[pre] - result.true_azimuth[pre, k]))
+        arrived = np.flatnonzero(np.abs(wrap_angle(result.yaw[start:] - result.motor[start:]))
+                                 < math.radians(2.0))
+        if not arrived.size:
+            continue
+        first = start + arrived[0]
+        post = slice(first, min(first + ERROR_WINDOW, T))
+        held = result.focus_slot[post] == result.focus_slot[start]
+        err_post = np.abs(wrap_angle(estimate[post] - result.true_azimuth[post, k]))[held]
+        err_pre = err_pre[np.isfinite(err_pre)]
+        err_post = err_post[np.isfinite(err_post)]
+        if err_pre.size >= 5 and err_post.size >= 5:
+            before.append(float(err_pre.mean()))
+            after.append(float(err_post.mean()))
+    return before, after
+
+
+def _track_azimuths(result: RunResult) -> dict[int, np.ndarray]:
+    """World azimuth of every track over the run, NaN where it was not reported."""
+    T = result.yaw.size
+    out: dict[int, np.ndarray] = {}
+    for row in result.log_rows:
+        n = row[1]
+        for item in row[9].split():
+            track_id, azimuth_deg = item.split(":")[:2]
+            series = out.setdefault(int(track_id), np.full(T, np.nan))
+            series[n] = math.radians(float(azimuth_deg))
+    return out
+
+
+def summarise_runs(scenario: Scenario, results: list[RunResult]) -> dict:
+    """Statistics over runs of one strategy (population variance, as the paper's)."""
+    per_run = [run_metrics(scenario, r) for r in results]
+    moves = np.array([m["moves"] for m in per_run], dtype=float)
+    latency = np.array([x for m in per_run for x in m["latency_s"]], dtype=float)
+    fire = [x for m in per_run for x in m["fire_turns"]]
+    before = [x for m in per_run for x in m["attended_error_before"]]
+    after = [x for m in per_run for x in m["attended_error_after"]]
+
+    def deg(values):
+        return float(np.degrees(np.mean(values))) if values else None
+
+    return {
+        "runs": len(results),
+        "mean_moves": float(moves.mean()),
+        "var_moves": float(moves.var()),
+        "on_target_fraction": float(np.mean([m["on_target_fraction"] for m in per_run])),
+        "latency_s_mean": float(np.nanmean(latency)) if np.isfinite(latency).any() else None,
+        "missed_event_fraction": float(np.mean(~np.isfinite(latency))) if latency.size else 0.0,
+        "fire_turn_within_1s_rate": float(np.mean(fire)) if fire else None,
+        "attended_error_before_deg": deg(before),
+        "attended_error_after_deg": deg(after),
+        "attended_turns": len(before),
+        "realtime_factor": float(np.mean([m["realtime_factor"] for m in per_run])),
+    }
+
+
+def label_level_twin(scenario: Scenario, strategies, seed: int, runs: int, model) -> dict:
+    """The same scenario, strategies and error rates at the label level (GEPE)."""
+    from sim.gepe import run_seeds, simulate
+
+    twin = {}
+    label = simulate(scenario, strategies, run_seeds(seed, runs), config=model)
+    for name, run in label.items():
+        true_azimuth = np.broadcast_to(scenario.azimuths, (scenario.n_frames, scenario.n_objects))
+        per_run = []
+        for r in range(runs):
+            focus = run.focus[r].astype(np.int64)
+            result = RunResult(name, r, run.yaw[r].astype(float), run.yaw[r].astype(float),
+                               focus, focus, np.zeros(scenario.n_frames, np.int64),
+                               np.zeros(scenario.n_frames, bool), true_azimuth,
+                               np.full(scenario.n_frames, np.nan), [], 1.0)
+            per_run.append(run_metrics(scenario, result))
+        latency = np.array([x for m in per_run for x in m["latency_s"]], dtype=float)
+        moves = np.array([m["moves"] for m in per_run], dtype=float)
+        fire = [x for m in per_run for x in m["fire_turns"]]
+        twin[name] = {"mean_moves": float(moves.mean()), "var_moves": float(moves.var()),
+                      "on_target_fraction": float(np.mean([m["on_target_fraction"] for m in per_run])),
+                      "latency_s_mean": float(np.nanmean(latency)) if np.isfinite(latency).any() else None,
+                      "fire_turn_within_1s_rate": float(np.mean(fire)) if fire else None}
+    return twin
+
+
+# ------------------------------------------------------------------ CLI
+def register(subparsers) -> None:
+    parser = subparsers.add_parser(
+        "cosim", help="closed-loop co-simulation: DWmod turns the PyBullet head",
+        description=__doc__.split("\n\n")[0])
+    parser.add_argument("scenario", metavar="SCENARIO", help="scenario YAML")
+    parser.add_argument("--strategy", default="dynamic,binary,reflex",
+                        help="comma-separated strategies (dynamic,binary,reflex)")
+    parser.add_argument("--error-rate", type=float, default=None, metavar="E",
+                        help="ε of both label experts (default: the scenario's)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--runs", type=int, default=1, help="runs per strategy (1)")
+    parser.add_argument("--workers", type=int, default=1, help="local processes (1)")
+    parser.add_argument("--camera-every", type=int, default=1, metavar="K",
+                        help="render the camera every K frames (1: 50 Hz; 5: 10 Hz)")
+    parser.add_argument("--out", default="runs/cosim", metavar="DIR")
+    parser.add_argument("--video", action="store_true", help="write video.mp4 of run 0")
+    parser.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
+                        dest="options", help="a model option (see dwmod reproduce --help-options)")
+    parser.set_defaults(func=run)
+
+
+def _validate(args):
+    from dwmod import STRATEGIES
+    from sim.cosim import CosimConfig
+    from sim.reproduce import parse_options
+
+    strategies = [s.strip() for s in args.strategy.split(",") if s.strip()]
+    unknown = [s for s in strategies if s not in STRATEGIES]
+    if not strategies or unknown:
+        raise InputError("command line", "--strategy",
+                         f"unknown strategy {unknown[0] if unknown else args.strategy!r}; "
+                         f"known: {', '.join(STRATEGIES)}")
+    for name, value, low in (("--runs", args.runs, 1), ("--workers", args.workers, 1),
+                             ("--camera-every", args.camera_every, 1), ("--seed", args.seed, 0)):
+        if value < low:
+            raise InputError("command line", name, f"must be >= {low}, got {value}")
+    if args.error_rate is not None and not 0.0 <= args.error_rate <= 1.0:
+        raise InputError("command line", "--error-rate", f"must be in [0, 1], got {args.error_rate:g}")
+    model = parse_options(args.options)
+    scenario = load_scenario(args.scenario)
+    if args.error_rate is not None:
+        scenario = scenario.with_error_rate(args.error_rate)
+    check_writable(args.out)
+    from sim.cosim import _one_rate
+
+    config = CosimConfig(model=model, camera_every=args.camera_every)
+    try:
+        rates = scenario.error_rate_table()
+        for m, modality in enumerate(scenario.modalities):
+            _one_rate(rates[:, m], modality)
+    except ValueError as error:
+        raise InputError(scenario.source, "error_rates", str(error)) from None
+    return scenario, strategies, config, model
+
+
+def _ignore_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run(args) -> int:
+    scenario, strategies, config, model = _validate(args)
+    from tqdm import tqdm
+
+    seeds = np.random.SeedSequence(args.seed).spawn(args.runs)
+    tasks = []
+    for s_index, name in enumerate(strategies):
+        for r in range(args.runs):
+            keep = r == 0
+            cfg = replace(config, strategy=name, keep_audio=keep,
+                          keep_images=keep and args.video and s_index == 0)
+            tasks.append((scenario, cfg, name, r, seeds[r]))
+    results: list[RunResult] = []
+    interrupted = False
+    started = time.perf_counter()
+    bar = tqdm(total=len(tasks), unit="run", file=sys.stderr, leave=False, disable=None,
+               desc="dwmod cosim")
+    try:
+        if args.workers == 1:
+            for task in tasks:
+                result = simulate_run(task)
+                results.append(result)
+                bar.update()
+                if result.interrupted:
+                    raise KeyboardInterrupt
+        else:
+            context = multiprocessing.get_context("spawn")
+            with futures.ProcessPoolExecutor(args.workers, mp_context=context,
+                                             initializer=_ignore_sigint) as pool:
+                pending = [pool.submit(simulate_run, task) for task in tasks]
+                try:
+                    for future in futures.as_completed(pending):
+                        results.append(future.result())
+                        bar.update()
+                except KeyboardInterrupt:
+                    for future in pending:
+                        future.cancel()
+                    pool.shutdown(wait=False, cancel_futures=True)
+                    raise
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        bar.close()
+    elapsed = time.perf_counter() - started
+    results.sort(key=lambda r: (strategies.index(r.strategy), r.run))
+    write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed)
+    return 130 if interrupted else 0
+
+
+def write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed):
+    from sim import figures
+    from sim.binaural import write_wav
+
+    by_strategy = {name: [r for r in results if r.strategy == name] for name in strategies}
+    stats = {name: summarise_runs(scenario, runs) for name, runs in by_strategy.items() if runs}
+    complete = not interrupted
+    twin = label_level_twin(scenario, strategies, args.seed, args.runs, model) if complete else {}
+    frames = sum(r.yaw.size for r in results)
+    wall = sum(r.wall_s for r in results)
+    metrics = {
+        "scenario": scenario.name, "scenario_file": scenario.source, "runs": args.runs,
+        "seed": args.seed, "error_rate": args.error_rate, "camera_every": args.camera_every,
+        "workers": args.workers, "interrupted": interrupted,
+        "variance": "population (ddof=0) over runs",
+        "facing_tolerance_deg": math.degrees(FACING_TOLERANCE),
+        "model": asdict(model), "strategies": stats, "label_level": twin,
+        "realtime_factor": frames * scenario.frame_s / wall if wall > 0 else None,
+    }
+    header = ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot", "focus_track",
+              "focus_object", "triggered",
+              "tracks (id:azimuth_deg:active:audio:visual:weight:object)",
+              *(f"true_azimuth_o{o.id}_deg" for o in scenario.objects)]
+    with OutputDir(args.out) as out:
+        for name, runs in by_strategy.items():
+            text = io.StringIO()
+            writer = csv.writer(text, lineterminator="\n")
+            writer.writerow(header)
+            for r in runs:
+                writer.writerows(r.log_rows)
+            atomic_write_text(out.path(f"log_{name}.csv"), text.getvalue())
+            if runs and runs[0].audio is not None and runs[0].audio.size:
+                write_wav(out.path(f"audio_{name}.wav"), runs[0].audio, config.fs,
+                          peak_normalise=True)
+            if runs and runs[0].yaw.size:
+                atomic_write_bytes(out.path(f"head_yaw_{name}.png"),
+                                   figures.head_yaw_over_truth(scenario, runs[0], name))
+        if results:
+            atomic_write_bytes(out.path("focus_timeline.png"),
+                               figures.cosim_focus(scenario, by_strategy))
+        if args.video and results and results[0].images:
+            from sim.video import write_video
+            write_video(out.path("video.mp4"), scenario, results[0])
+        atomic_write_text(out.path("metrics.json"), json.dumps(metrics, indent=2) + "\n")
+    print(format_table(metrics, elapsed))
+
+
+def format_table(metrics: dict, elapsed: float) -> str:
+    def f(value, spec):
+        return "-" if value is None or (isinstance(value, float) and math.isnan(value)) \
+            else format(value, spec)
+
+    lines = [f"Scenario '{metrics['scenario']}', {metrics['runs']} run(s) per strategy, "
+             f"seed {metrics['seed']}, camera every {metrics['camera_every']} frame(s)"
+             + (" — INTERRUPTED, partial results" if metrics["interrupted"] else ""),
+             f"{'':<9}{'level':<7}{'moves':>8}{'var':>8}{'on target':>11}{'latency s':>11}"
+             f"{'fire<1s':>9}{'err before':>12}{'err after':>11}"]
+    for name, s in metrics["strategies"].items():
+        lines.append(f"{name:<9}{'cosim':<7}{s['mean_moves']:>8.2f}{s['var_moves']:>8.2f}"
+                     f"{s['on_target_fraction']:>11.3f}{f(s['latency_s_mean'], '.2f'):>11}"
+                     f"{f(s['fire_turn_within_1s_rate'], '.2f'):>9}"
+                     f"{f(s['attended_error_before_deg'], '.1f'):>11}°"
+                     f"{f(s['attended_error_after_deg'], '.1f'):>10}°")
+        t = metrics["label_level"].get(name)
+        if t:
+            lines.append(f"{'':<9}{'label':<7}{t['mean_moves']:>8.2f}{t['var_moves']:>8.2f}"
+                         f"{t['on_target_fraction']:>11.3f}{f(t['latency_s_mean'], '.2f'):>11}"
+                         f"{f(t['fire_turn_within_1s_rate'], '.2f'):>9}")
+    lines.append(f"real-time factor {f(metrics['realtime_factor'], '.1f')}× per run; "
+                 f"wall time {elapsed:.0f} s; facing within {metrics['facing_tolerance_deg']:.0f}°")
+    return "\n".join(lines)

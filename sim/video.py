@@ -1,0 +1,90 @@
+"""MP4 of a co-simulation run: the head camera's view beside a top-down map.
+
+Drawn with OpenCV (no extra dependency): the map is centred on the head, north = the
+robot's forward axis +x pointing up and +y (left) to the left; objects sit on a circle
+at their true azimuth, coloured when present; the head's direction and field of view are
+drawn as a wedge, DWmod's order as a line, the focused object ringed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from sim.scenario import Scenario
+
+_MAP_PX = 360
+_CAMERA_SCALE = 3
+_FPS = 25.0
+_COLOURS = [(76, 114, 176), (221, 132, 82), (196, 78, 82), (85, 168, 104), (129, 114, 179),
+            (147, 120, 96), (218, 139, 195), (140, 140, 140)]
+
+
+def _point(centre: int, radius: float, azimuth: float) -> tuple[int, int]:
+    # Up is +x (forward), left is +y: screen x = -y, screen y = -x.
+    return (int(round(centre - radius * math.sin(azimuth))),
+            int(round(centre - radius * math.cos(azimuth))))
+
+
+def _map(scenario: Scenario, run, n: int) -> np.ndarray:
+    image = np.full((_MAP_PX, _MAP_PX, 3), 245, dtype=np.uint8)
+    c = _MAP_PX // 2
+    ring = 0.38 * _MAP_PX
+    cv2.circle(image, (c, c), int(ring), (210, 210, 210), 1, cv2.LINE_AA)
+    yaw, half = run.yaw[n], 0.5 * scenario.field_of_view
+    wedge = np.array([(c, c), _point(c, ring * 1.15, yaw + half), _point(c, ring * 1.15, yaw - half)])
+    cv2.fillConvexPoly(image, wedge, (200, 235, 250), cv2.LINE_AA)
+    for k, obj in enumerate(scenario.objects):
+        azimuth = run.true_azimuth[n, k]
+        if not np.isfinite(azimuth):
+            continue
+        colour = _COLOURS[k % len(_COLOURS)][::-1]
+        p = _point(c, ring, azimuth)
+        cv2.circle(image, p, 9, colour, -1, cv2.LINE_AA)
+        if run.focus_object[n] == obj.id:
+            cv2.circle(image, p, 14, (0, 0, 0), 2, cv2.LINE_AA)
+        labels = ", ".join(m.labels[int(t[min(n, t.size - 1)])] for m, t in
+                           zip(scenario.modalities, obj.labels) if t[min(n, t.size - 1)])
+        cv2.putText(image, f"o{obj.id} {labels}", (p[0] - 40, p[1] - 14),
+                    cv2.FONT_HERSHEY_SIMPLEX, 0.35, (40, 40, 40), 1, cv2.LINE_AA)
+    cv2.line(image, (c, c), _point(c, ring * 0.9, run.motor[n]), (90, 90, 90), 1, cv2.LINE_AA)
+    cv2.arrowedLine(image, (c, c), _point(c, ring * 0.6, yaw), (20, 20, 20), 2, cv2.LINE_AA,
+                    tipLength=0.2)
+    cv2.circle(image, (c, c), 6, (30, 30, 30), -1, cv2.LINE_AA)
+    cv2.putText(image, f"t = {n * scenario.frame_s:5.2f} s   yaw {math.degrees(yaw):6.1f} deg",
+                (8, _MAP_PX - 10), cv2.FONT_HERSHEY_SIMPLEX, 0.42, (30, 30, 30), 1, cv2.LINE_AA)
+    return image
+
+
+def write_video(path, scenario: Scenario, run) -> None:
+    """Write ``run`` (a :class:`sim.cosim_run.RunResult` with images) as an MP4 file.
+
+    Parameters
+    ----------
+    path : path-like
+        Destination (``.mp4``; MPEG-4 part 2, OpenCV's built-in encoder).
+    """
+    frames = [n for n, _ in run.images]
+    images = [rgb for _, rgb in run.images]
+    step = max(1, int(round(1.0 / (_FPS * scenario.frame_s))))
+    h, w = images[0].shape[:2]
+    cam_h, cam_w = h * _CAMERA_SCALE, w * _CAMERA_SCALE
+    height = max(_MAP_PX, cam_h)
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), _FPS,
+                             (cam_w + _MAP_PX, height))
+    if not writer.isOpened():
+        raise RuntimeError(f"OpenCV cannot write an MP4 file at {path}")
+    try:
+        latest = 0
+        for n in range(0, run.yaw.size, step):
+            while latest + 1 < len(frames) and frames[latest + 1] <= n:
+                latest += 1
+            canvas = np.full((height, cam_w + _MAP_PX, 3), 255, dtype=np.uint8)
+            camera = cv2.resize(images[latest], (cam_w, cam_h), interpolation=cv2.INTER_NEAREST)
+            canvas[:cam_h, :cam_w] = camera[:, :, ::-1]  # RGB -> BGR
+            canvas[:_MAP_PX, cam_w:] = _map(scenario, run, n)
+            writer.write(canvas)
+    finally:
+        writer.release()

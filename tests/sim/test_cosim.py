@@ -1,0 +1,165 @@
+"""The closed-loop co-simulation: one loop, its determinism, its CLI and its outputs."""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from sim.cli import main
+from sim.cosim import CoSimulation, CosimConfig, TrackSlots
+from sim.scenario import parse_scenario
+
+SHORT = {
+    "name": "short", "n_frames": 120,
+    "modalities": [{"name": "audio", "labels": ["talking", "crackling"]},
+                   {"name": "visual", "labels": ["person", "fire"], "needs_view": True}],
+    "error_rates": {"audio": 0.0, "visual": 0.0},
+    "world": {"room_size_m": [0, 0]},
+    "objects": [
+        {"id": 1, "name": "talker", "azimuth_deg": 60,
+         "labels": {"audio": [[0, 120, "talking"]], "visual": [[0, 120, "person"]]}},
+        {"id": 2, "name": "talker too", "azimuth_deg": 80, "present": [60, 120],
+         "labels": {"audio": [[60, 120, "talking"]], "visual": [[60, 120, "person"]]}},
+    ],
+    "ideal": [[0, 120, 1]],
+}
+
+
+@pytest.fixture(scope="module")
+def short():
+    return parse_scenario(SHORT, "short.yaml")
+
+
+def play(scenario, seed=0, frames=None, **config):
+    sim = CoSimulation(scenario, CosimConfig(camera_every=5, **config), np.random.SeedSequence(seed))
+    try:
+        return [sim.step() for _ in range(frames or scenario.n_frames)]
+    finally:
+        sim.close()
+
+
+def test_the_head_turns_to_the_first_object_it_hears(short):
+    records = play(short, frames=60)
+    # The lone talker at 60° is incongruent (nothing else shares its category): the head
+    # turns to it and ends facing it, within a few degrees of its true azimuth.
+    assert records[-1].focus_object == 1
+    assert abs(math.degrees(records[-1].head_yaw) - 60.0) < 8.0
+    assert abs(math.degrees(records[-1].true_azimuth[0]) - 60.0) < 1.0
+    first = next(r.frame for r in records if r.focus_track >= 0)
+    assert first < 40  # heard, localised and decided within 0.8 s
+
+
+def test_same_seed_same_run(short):
+    a = play(short, seed=4, frames=50, error_rate=0.4)
+    b = play(short, seed=4, frames=50, error_rate=0.4)
+    assert [(r.head_yaw, r.focus_track, r.tracks) for r in a] == \
+           [(r.head_yaw, r.focus_track, r.tracks) for r in b]
+
+
+def test_track_slots_keep_objects_across_track_breaks():
+    slots = TrackSlots(3, math.radians(10))
+    s, freed = slots.assign([7], np.radians([50.0]), 0)
+    assert s.tolist() == [0] and not freed.any()
+    # A second track of the same source is not a second object.
+    s, _ = slots.assign([7, 8], np.radians([50.0, 53.0]), 1)
+    assert s.tolist() == [0, -1]
+    # Track 7 dies; track 9 born near where it was: the same object.
+    s, _ = slots.assign([9], np.radians([45.0]), 2)
+    assert s.tolist() == [0]
+    s, _ = slots.assign([9, 10, 11], np.radians([45.0, -90.0, 170.0]), 3)
+    assert s.tolist() == [0, 1, 2]
+    # All slots held: a new track far from all takes the slot gone the longest.
+    s, freed = slots.assign([10, 11, 12], np.radians([-90.0, 170.0, 100.0]), 4)
+    assert s.tolist() == [1, 2, 0] and freed.tolist() == [True, False, False]
+
+
+def cosim(tmp_path, scenario_path, *args, out="out"):
+    return main(["cosim", str(scenario_path), "--out", str(tmp_path / out), *args])
+
+
+@pytest.fixture
+def short_file(tmp_path):
+    path = tmp_path / "short.yaml"
+    path.write_text(yaml.safe_dump(SHORT))
+    return path
+
+
+def test_cli_outputs(tmp_path, short_file, capsys):
+    assert cosim(tmp_path, short_file, "--strategy", "dynamic,reflex", "--camera-every", "5",
+                 "--video") == 0
+    table = capsys.readouterr().out
+    assert "dynamic  cosim" in table and "label" in table and "real-time factor" in table
+    out = tmp_path / "out"
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["audio_dynamic.wav", "audio_reflex.wav", "focus_timeline.png",
+                     "head_yaw_dynamic.png", "head_yaw_reflex.png", "log_dynamic.csv",
+                     "log_reflex.csv", "metrics.json", "video.mp4"]
+    metrics = json.loads((out / "metrics.json").read_text())
+    for name in ("dynamic", "reflex"):
+        assert {"mean_moves", "var_moves", "on_target_fraction", "fire_turn_within_1s_rate",
+                "attended_error_before_deg", "attended_error_after_deg"} <= set(metrics["strategies"][name])
+        assert set(metrics["label_level"][name]) >= {"mean_moves", "on_target_fraction"}
+    assert metrics["realtime_factor"] > 0 and metrics["interrupted"] is False
+    rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
+    assert rows[0][:6] == ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot"]
+    assert len(rows) == 1 + 120
+    assert (out / "video.mp4").stat().st_size > 10_000
+
+
+def test_interrupted_run_keeps_what_was_logged(tmp_path, short_file, capsys, monkeypatch):
+    from sim import cosim as loop
+
+    real_step = loop.CoSimulation.step
+
+    def step(self):
+        if self.frame == 40:
+            raise KeyboardInterrupt
+        return real_step(self)
+
+    monkeypatch.setattr(loop.CoSimulation, "step", step)
+    assert cosim(tmp_path, short_file, "--strategy", "dynamic", "--camera-every", "5") == 130
+    out = tmp_path / "out"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True
+    rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
+    assert len(rows) == 1 + 40 and all(len(r) == len(rows[0]) for r in rows)
+    assert "INTERRUPTED" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args, field", [
+    (["--strategy", "dynamic,greedy"], "--strategy: unknown strategy 'greedy'"),
+    (["--workers", "0"], "--workers: must be >= 1"),
+    (["--error-rate", "2"], "--error-rate: must be in [0, 1]"),
+])
+def test_bad_command_line_fails_before_any_work(tmp_path, short_file, capsys, args, field):
+    assert cosim(tmp_path, short_file, *args) == 2
+    assert field in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_scenario_without_objects_and_unwritable_folder(tmp_path, short_file, capsys):
+    empty = dict(SHORT, objects=[], ideal=[])
+    path = tmp_path / "empty.yaml"
+    path.write_text(yaml.safe_dump(empty))
+    assert cosim(tmp_path, path) == 2
+    assert f"{path}: objects: must list at least one object" in capsys.readouterr().err
+    blocker = tmp_path / "file"
+    blocker.write_text("")
+    assert main(["cosim", str(short_file), "--out", str(blocker / "x")]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_results_do_not_depend_on_the_number_of_workers(tmp_path, short_file, capsys):
+    common = ["--strategy", "dynamic", "--runs", "2", "--camera-every", "5", "--error-rate", "0.4"]
+    assert cosim(tmp_path, short_file, *common, "--workers", "1", out="one") == 0
+    assert cosim(tmp_path, short_file, *common, "--workers", "2", out="two") == 0
+    one = (tmp_path / "one" / "log_dynamic.csv").read_text()
+    two = (tmp_path / "two" / "log_dynamic.csv").read_text()
+    assert one == two
+    m1 = json.loads((tmp_path / "one" / "metrics.json").read_text())["strategies"]["dynamic"]
+    m2 = json.loads((tmp_path / "two" / "metrics.json").read_text())["strategies"]["dynamic"]
+    assert m1["mean_moves"] == m2["mean_moves"] and m1["on_target_fraction"] == m2["on_target_fraction"]
