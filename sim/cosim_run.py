@@ -31,6 +31,7 @@ import os
 import signal
 import sys
 import time
+from array import array
 from dataclasses import asdict, dataclass, replace
 
 import numpy as np
@@ -62,7 +63,8 @@ class RunResult:
     triggered: np.ndarray
     true_azimuth: np.ndarray          # (T, n_objects), NaN when absent
     attended_azimuth: np.ndarray      # the focused track's azimuth, NaN without focus
-    log_rows: list
+    log_csv: str                      # this run's rows of the per-frame log, CSV
+    track_history: dict               # track id -> (frames, world azimuths rad)
     wall_s: float
     interrupted: bool = False
     audio: np.ndarray | None = None   # (2, n) float32
@@ -87,7 +89,9 @@ def simulate_run(task: tuple) -> RunResult:
     labels = [m.labels for m in scenario.modalities]
     audio_m = next((k for k, m in enumerate(scenario.modalities) if m.name == "audio"), 0)
     visual_m = next((k for k, m in enumerate(scenario.modalities) if m.needs_view), None)
-    rows = []
+    log = io.StringIO()
+    writer = csv.writer(log, lineterminator="\n")
+    history: dict[int, tuple] = {}
     interrupted = False
     start = time.perf_counter()
     n_done = 0
@@ -102,10 +106,13 @@ def simulate_run(task: tuple) -> RunResult:
             for track_id, azimuth, active, a, v, w, obj in r.tracks:
                 if track_id == r.focus_track:
                     attended[n] = azimuth
+                frames, values = history.setdefault(track_id, (array("i"), array("d")))
+                frames.append(n)
+                values.append(azimuth)
                 tracks.append(f"{track_id}:{math.degrees(azimuth):.1f}:{int(active)}:"
                               f"{labels[audio_m][a]}:{labels[visual_m][v] if visual_m is not None else ''}"
                               f":{w:.3f}:{obj}")
-            rows.append([run, n, f"{n * scenario.frame_s:.2f}", f"{math.degrees(r.head_yaw):.2f}",
+            writer.writerow([run, n, f"{n * scenario.frame_s:.2f}", f"{math.degrees(r.head_yaw):.2f}",
                          f"{math.degrees(r.motor):.2f}", r.focus_slot, r.focus_track, r.focus_object,
                          int(r.triggered), " ".join(tracks),
                          *(f"{math.degrees(a):.2f}" if np.isfinite(a) else "" for a in r.true_azimuth)])
@@ -119,7 +126,9 @@ def simulate_run(task: tuple) -> RunResult:
     cut = slice(0, n_done)
     return RunResult(strategy, run, yaw[cut], motor[cut], focus_slot[cut], focus_track[cut],
                      focus_object[cut],
-                     triggered[cut], true_azimuth[cut], attended[cut], rows, wall,
+                     triggered[cut], true_azimuth[cut], attended[cut], log.getvalue(),
+                     {k: (np.frombuffer(f, dtype=np.int32), np.frombuffer(v)) for k, (f, v) in history.items()},
+                     wall,
                      interrupted, audio, images)
 
 
@@ -182,7 +191,6 @@ def attended_errors(scenario: Scenario, result: RunResult) -> tuple[list, list]:
     T = result.yaw.size
     changes = np.flatnonzero(np.diff(result.focus_slot, prepend=-1) != 0)
     before, after = [], []
-    # Azimuth of every focused track, all frames: the track's estimate is in the log rows.
     track_azimuth = _track_azimuths(result)
     for start in changes:
         track, obj = result.focus_track[start], result.focus_object[start]
@@ -214,12 +222,11 @@ def _track_azimuths(result: RunResult) -> dict[int, np.ndarray]:
     """World azimuth of every track over the run, NaN where it was not reported."""
     T = result.yaw.size
     out: dict[int, np.ndarray] = {}
-    for row in result.log_rows:
-        n = row[1]
-        for item in row[9].split():
-            track_id, azimuth_deg = item.split(":")[:2]
-            series = out.setdefault(int(track_id), np.full(T, np.nan))
-            series[n] = math.radians(float(azimuth_deg))
+    for track_id, (frames, values) in result.track_history.items():
+        series = np.full(T, np.nan)
+        keep = frames < T
+        series[frames[keep]] = values[keep]
+        out[int(track_id)] = series
     return out
 
 
@@ -264,7 +271,7 @@ def label_level_twin(scenario: Scenario, strategies, seed: int, runs: int, model
             result = RunResult(name, r, run.yaw[r].astype(float), run.yaw[r].astype(float),
                                focus, focus, np.zeros(scenario.n_frames, np.int64),
                                np.zeros(scenario.n_frames, bool), true_azimuth,
-                               np.full(scenario.n_frames, np.nan), [], 1.0)
+                               np.full(scenario.n_frames, np.nan), "", {}, 1.0)
             per_run.append(run_metrics(scenario, result))
         latency = np.array([x for m in per_run for x in m["latency_s"]], dtype=float)
         moves = np.array([m["moves"] for m in per_run], dtype=float)
@@ -414,7 +421,7 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
             writer = csv.writer(text, lineterminator="\n")
             writer.writerow(header)
             for r in runs:
-                writer.writerows(r.log_rows)
+                text.write(r.log_csv)
             atomic_write_text(out.path(f"log_{name}.csv"), text.getvalue())
             if runs and runs[0].audio is not None and runs[0].audio.size:
                 write_wav(out.path(f"audio_{name}.wav"), runs[0].audio, config.fs,
