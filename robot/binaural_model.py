@@ -28,6 +28,8 @@ References
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 #: Radius of the spherical head, metres (Brown & Duda's average head; the robot's ears sit
@@ -41,6 +43,14 @@ ALPHA_MIN = 0.1
 THETA_MIN = np.deg2rad(150.0)
 
 ITD_MODELS = ("woodworth", "kuhn")
+
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+#: Largest ``u = theta + sin theta`` of Woodworth's formula (``theta = pi/2``).
+_U_MAX = math.pi / 2 + 1.0
+#: Arrays up to this size are inverted element by element with :mod:`math` (the same
+#: operations, without numpy's per-call overhead on tiny arrays).
+_SCALAR_INVERSION_MAX = 16
 
 
 def woodworth_itd(lateral, radius: float = HEAD_RADIUS_M,
@@ -135,6 +145,9 @@ def lateral_from_itd(itd_s, model: str = "woodworth", radius: float = HEAD_RADIU
     Woodworth's ``u = theta + sin theta`` is solved by Newton's method, ``theta <- theta -
     (theta + sin theta - u) / (1 + cos theta)``, from the start ``theta = u / 2`` (exact at
     0, within 0.07 rad elsewhere); five steps reach machine precision over the range.
+    Arrays of up to 16 values (a frame's few sources) are solved value by value with
+    :mod:`math`, by the same operations and to the same bits, without numpy's per-call
+    overhead.
 
     References
     ----------
@@ -146,6 +159,12 @@ def lateral_from_itd(itd_s, model: str = "woodworth", radius: float = HEAD_RADIU
         return np.arcsin(np.clip(itd_s * speed_of_sound / (3.0 * radius), -1.0, 1.0))
     if model != "woodworth":
         raise ValueError(f"itd model must be one of {ITD_MODELS}, got {model!r}")
+    if itd_s.size <= _SCALAR_INVERSION_MAX:
+        # u = theta + sin theta = ITD c / a, per value
+        lateral = [_woodworth_lateral(value * speed_of_sound / radius)
+                   for value in itd_s.ravel().tolist()]
+        lateral = np.array(lateral).reshape(itd_s.shape)
+        return lateral[()] if lateral.ndim == 0 else lateral
     # u = theta + sin theta = ITD c / a
     u = np.clip(itd_s * speed_of_sound / radius, -(np.pi / 2 + 1.0), np.pi / 2 + 1.0)
     sign = np.sign(u)
@@ -155,6 +174,19 @@ def lateral_from_itd(itd_s, model: str = "woodworth", radius: float = HEAD_RADIU
         # theta <- theta - f / f', f = theta + sin theta - u, f' = 1 + cos theta
         theta = theta - (theta + np.sin(theta) - u) / (1.0 + np.cos(theta))
     return sign * np.clip(theta, 0.0, np.pi / 2)
+
+
+def _woodworth_lateral(u: float) -> float:
+    """The lateral angle of ``u = ITD c / a`` (Woodworth), as :func:`lateral_from_itd` computes
+    it for arrays, for one Python float."""
+    u = min(max(u, -_U_MAX), _U_MAX)
+    sign = 1.0 if u > 0.0 else -1.0 if u < 0.0 else abs(u)  # np.sign: 0 at +-0, NaN at NaN
+    u = abs(u)
+    theta = 0.5 * u
+    for _ in range(5):
+        # theta <- theta - f / f', f = theta + sin theta - u, f' = 1 + cos theta
+        theta = theta - (theta + math.sin(theta) - u) / (1.0 + math.cos(theta))
+    return sign * min(max(theta, 0.0), _PI / 2)
 
 
 def head_shadow_alpha(incidence) -> np.ndarray:
@@ -274,7 +306,27 @@ def ild_db(lateral, frequency_hz, radius: float = HEAD_RADIUS_M,
 
 def wrap_angle(angle) -> np.ndarray:
     """Wrap radians to ``[-pi, pi)``, any shape."""
+    # wrap(a) = (a + pi) mod 2 pi - pi
     return (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def wrap_angle_float(angle: float) -> float:
+    """:func:`wrap_angle` of one angle, for per-track bookkeeping where numpy's call overhead
+    would dominate.
+
+    Parameters
+    ----------
+    angle : float
+        Radians.
+
+    Returns
+    -------
+    float
+        The angle wrapped to ``[-pi, pi)``, radians: the same value as :func:`wrap_angle`
+        (Python's float modulo and numpy's both take the sign of the divisor).
+    """
+    # wrap(a) = (a + pi) mod 2 pi - pi
+    return (angle + _PI) % _TWO_PI - _PI
 
 
 def head_yaw_from_rotation(rotation) -> float:

@@ -11,8 +11,9 @@ Each 20 ms frame, :class:`LocalisationExpert` takes the ear signals and the head
 3. turns each lateral angle into the two world azimuths it allows, in front of and behind
    the interaural axis (``yaw + lateral`` and ``yaw + pi - lateral``), and tracks them with
    filterpy Kalman filters (state: world azimuth and its rate; innovations wrapped to
-   +-pi), with gating, global-nearest-neighbour assignment, track birth, confirmation and
-   death, and a variance per track.
+   +-pi; predict and update written out in closed form for the 2 x 2 case, cross-checked
+   against filterpy's own in the tests), with gating, global-nearest-neighbour
+   assignment, track birth, confirmation and death, and a variance per track.
 
 Front and back are told apart by the head's own rotation: each unresolved track keeps one
 Kalman filter per hypothesis; when the head turns, the true source stays put in world
@@ -54,6 +55,8 @@ from robot import binaural_model as bm
 
 #: Reference sound pressure for dB SPL, pascals.
 _P_REF_PA = 20e-6
+#: Lateral angle beyond which an ILD of the other side contradicts the ITD, radians.
+_CONTRADICTION_RAD = float(np.deg2rad(30.0))
 
 
 def _is_number(value) -> bool:
@@ -306,13 +309,15 @@ class LocalisationFrame:
 
 @functools.lru_cache(maxsize=64)
 def _estimation_plan(cfg: LocaliserConfig, n: int, lags_bytes: bytes) -> tuple:
-    """FFT size, band bins, GCC steering matrix, window and ILD tables for frames of ``n``."""
+    """FFT size, band bins (a slice), GCC steering matrix, window, ILD bands (``(start, stop)`` bin
+    ranges) and ILD tables for frames of ``n``."""
     lags = np.frombuffer(lags_bytes)
     n_fft = 1 << int(math.ceil(math.log2(n + int(math.ceil(cfg.max_lag_s * cfg.fs)) + 1)))
     freqs = np.fft.rfftfreq(n_fft, 1.0 / cfg.fs)
     low, high = cfg.band_hz
     band = np.flatnonzero((freqs >= low) & (freqs <= high) & (freqs > 0))
     f_band = freqs[band]
+    band = slice(int(band[0]), int(band[-1]) + 1)  # contiguous: freqs increase
     taper_start = high - 0.2 * (high - low)
     weight = np.where(f_band <= taper_start, 1.0,
                       0.5 + 0.5 * np.cos(np.pi * (f_band - taper_start) / (high - taper_start)))
@@ -323,6 +328,7 @@ def _estimation_plan(cfg: LocaliserConfig, n: int, lags_bytes: bytes) -> tuple:
     edges = np.asarray(cfg.ild_band_edges_hz)
     ild_bins = [np.flatnonzero((freqs >= lo) & (freqs < hi)) for lo, hi in zip(edges[:-1], edges[1:])]
     ild_bins = [b for b in ild_bins if b.size]
+    ild_bands = tuple((int(b[0]), int(b[-1]) + 1) for b in ild_bins)  # contiguous: freqs increase
     # model ILD per band on a lateral grid (flat source spectrum within a band)
     lateral_grid = np.linspace(-np.pi / 2, np.pi / 2, 721)
     tables = []
@@ -337,7 +343,7 @@ def _estimation_plan(cfg: LocaliserConfig, n: int, lags_bytes: bytes) -> tuple:
         peak = int(np.argmax(model))  # monotonic on [-lateral_peak, lateral_peak]
         mirror = lateral_grid.size - 1 - peak
         tables.append((model[mirror:peak + 1], lateral_grid[mirror:peak + 1]))
-    return n_fft, band, steering, window, ild_bins, tables
+    return n_fft, band, steering, window, ild_bands, tuple(tables)
 
 
 class CueEstimator:
@@ -367,8 +373,11 @@ class CueEstimator:
         cfg = self.config
         self.lags = np.linspace(-cfg.max_lag_s, cfg.max_lag_s, cfg.lag_points)
         self.max_itd = bm.max_itd(cfg.itd_model, cfg.head_radius_m, cfg.speed_of_sound_m_s)
+        self._lag_step = float(self.lags[1] - self.lags[0])
+        self._lags = self.lags.tolist()
         self._levels = np.full(max(1, int(round(cfg.noise_floor_s / cfg.frame_s))), np.nan)
         self._level_index = 0
+        self._levels_seen = 0  # finite entries of _levels
         self._correlation: np.ndarray | None = None
 
     def _plan(self, n: int) -> tuple:
@@ -399,20 +408,21 @@ class CueEstimator:
         x = np.asarray(ear_signals, dtype=float)
         if x.ndim != 2 or x.shape[0] != 2 or x.shape[1] < 32:
             raise ValueError(f"ear_signals must have shape (2, n) with n >= 32, got {x.shape}")
-        if not np.all(np.isfinite(x)):
+        # mean square (as np.mean sums); finite unless a sample is not (or squares overflow)
+        power = float(np.add.reduce(x * x, axis=None)) / x.size
+        if not math.isfinite(power) and not np.isfinite(x).all():
             raise ValueError("ear_signals contains NaN or infinite samples")
-        n_fft, band, steering, window, ild_bins, tables = self._plan(x.shape[1])
-        power = float(np.mean(x * x))
+        n_fft, band, steering, window, ild_bands, tables = self._plan(x.shape[1])
         level = 10.0 * math.log10(power / _P_REF_PA**2) if power > 0.0 else -math.inf
         empty = np.zeros(0)
         floor = self._noise_floor(level)
         if level < cfg.min_level_db_spl or level < floor + cfg.noise_margin_db:
-            return FrameEstimate(empty, empty, empty, np.full(len(ild_bins), np.nan), math.nan,
+            return FrameEstimate(empty, empty, empty, np.full(len(ild_bands), np.nan), math.nan,
                                  level, floor)
         spectra = np.fft.rfft(x * window, n_fft, axis=-1)
         cross = spectra[0, band] * np.conj(spectra[1, band])
         magnitude = np.abs(cross)
-        tiny = 1e-30 * (magnitude.max() + 1e-300)
+        tiny = 1e-30 * (np.maximum.reduce(magnitude) + 1e-300)
         # G = X_L X_R^* / |X_L X_R^*|
         whitened = cross / np.maximum(magnitude, tiny)
         correlation = (whitened @ steering).real
@@ -424,52 +434,191 @@ class CueEstimator:
         itd, strength = self._peaks(correlation)
         lateral = bm.lateral_from_itd(itd, cfg.itd_model, cfg.head_radius_m, cfg.speed_of_sound_m_s)
         power_spectra = (spectra * np.conj(spectra)).real
-        ild = np.empty(len(ild_bins))
-        lateral_bands = np.empty(len(ild_bins))
-        for b, (bins, (model, grid)) in enumerate(zip(ild_bins, tables)):
-            left, right = power_spectra[0, bins].sum(), power_spectra[1, bins].sum()
-            if left <= 0.0 or right <= 0.0:
-                ild[b] = lateral_bands[b] = np.nan
-                continue
-            ild[b] = 10.0 * math.log10(left / right)  # ILD_b = 10 log10(E_L / E_R)
-            lateral_bands[b] = np.interp(ild[b], model, grid)
-        valid = lateral_bands[np.isfinite(lateral_bands)]
-        lateral_ild = float(np.median(valid)) if itd.size == 1 and valid.size else math.nan
-        return FrameEstimate(itd, lateral, strength, ild, lateral_ild, level, floor)
+        ild = []
+        for start, stop in ild_bands:
+            left, right = np.add.reduce(power_spectra[:, start:stop], axis=1).tolist()
+            # ILD_b = 10 log10(E_L / E_R)
+            ild.append(10.0 * math.log10(left / right) if left > 0.0 and right > 0.0 else math.nan)
+        lateral_ild = math.nan
+        if itd.size == 1:
+            lateral_bands = sorted(float(np.interp(value, model, grid))
+                                   for value, (model, grid) in zip(ild, tables)
+                                   if math.isfinite(value))
+            if lateral_bands:
+                middle = len(lateral_bands) // 2
+                # median: the middle value, or the mean of the middle two
+                lateral_ild = (lateral_bands[middle] if len(lateral_bands) % 2 else
+                               (lateral_bands[middle - 1] + lateral_bands[middle]) / 2.0)
+        return FrameEstimate(itd, lateral, strength, np.array(ild), lateral_ild, level, floor)
 
     def _noise_floor(self, level: float) -> float:
         """Minimum frame level over the window, once the window spans a level range of more
         than twice the margin (otherwise ``-inf``: no silence heard yet); dB SPL."""
-        self._levels[self._level_index] = level if math.isfinite(level) else np.nan
-        self._level_index = (self._level_index + 1) % self._levels.size
-        seen = self._levels[np.isfinite(self._levels)]
-        if seen.size < 2:
+        levels, index = self._levels, self._level_index
+        finite = math.isfinite(level)
+        self._levels_seen += finite - math.isfinite(levels[index])
+        levels[index] = level if finite else np.nan
+        self._level_index = (index + 1) % levels.size
+        if self._levels_seen < 2:
             return -math.inf
-        low, high = float(seen.min()), float(seen.max())
+        # extremes over the finite entries (fmin and fmax skip NaN)
+        low, high = float(np.fmin.reduce(levels)), float(np.fmax.reduce(levels))
         return low if high - low > 2.0 * self.config.noise_margin_db else -math.inf
 
     def _peaks(self, correlation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """ITDs (seconds) and heights of the highest local maxima of the GCC-PHAT, ``(K,)``.
+
+        The few peaks are refined in Python floats: numpy's per-call overhead would exceed
+        the arithmetic on 1-3 values many times over.
+        """
         cfg = self.config
         inner = correlation[1:-1]
         is_peak = (inner > correlation[:-2]) & (inner >= correlation[2:]) & (inner >= cfg.min_peak)
-        candidates = np.flatnonzero(is_peak) + 1
-        if candidates.size == 0:
+        candidates = (is_peak.nonzero()[0] + 1).tolist()
+        if not candidates:
             return np.zeros(0), np.zeros(0)
-        heights = correlation[candidates]
-        order = np.argsort(heights)[::-1]
-        candidates = candidates[order]
-        heights = heights[order]
-        keep = heights >= cfg.relative_peak * heights[0]
-        candidates = candidates[keep][:cfg.max_sources]
-        y0, y1, y2 = correlation[candidates - 1], correlation[candidates], correlation[candidates + 1]
-        curvature = y0 - 2.0 * y1 + y2
-        # parabola vertex: delta = (y0 - y2) / (2 (y0 - 2 y1 + y2))
-        delta = np.where(curvature < 0.0, 0.5 * (y0 - y2) / np.where(curvature < 0, curvature, -1.0), 0.0)
-        step = self.lags[1] - self.lags[0]
-        itd = self.lags[candidates] + delta * step
-        peak_height = y1 - 0.25 * (y0 - y2) * delta  # parabola value at its vertex
-        itd = np.clip(itd, -self.max_itd, self.max_itd)
-        return itd, np.clip(peak_height, 0.0, 1.0)
+        r = correlation.tolist()
+        candidates.sort(key=r.__getitem__)
+        candidates.reverse()  # highest first (ties: the later lag first)
+        lowest = cfg.relative_peak * r[candidates[0]]
+        itd, height = [], []
+        for c in candidates[:cfg.max_sources]:
+            y0, y1, y2 = r[c - 1], r[c], r[c + 1]
+            if y1 < lowest:
+                break
+            curvature = y0 - 2.0 * y1 + y2
+            # parabola vertex: delta = (y0 - y2) / (2 (y0 - 2 y1 + y2))
+            delta = 0.5 * (y0 - y2) / curvature if curvature < 0.0 else 0.0
+            lag = self._lags[c] + delta * self._lag_step
+            itd.append(min(max(lag, -self.max_itd), self.max_itd))
+            peak = y1 - 0.25 * (y0 - y2) * delta  # parabola value at its vertex
+            height.append(min(max(peak, 0.0), 1.0))
+        return np.array(itd), np.array(height)
+
+
+def kalman_predict(kf: KalmanFilter, transition: tuple[float, float, float, float],
+                   process_noise: tuple[float, float, float, float]) -> None:
+    """:meth:`filterpy.kalman.KalmanFilter.predict` of a 2-state filter, in closed form.
+
+    The same equations as filterpy's (no control input, fading memory ``alpha = 1``),
+    written out for 2 x 2 matrices in the order filterpy's matrix products evaluate them:
+    a few scalar operations instead of four numpy products on tiny arrays.
+
+    Parameters
+    ----------
+    kf : filterpy.kalman.KalmanFilter
+        A filter with ``dim_x = 2``; its state ``x`` (shape ``(2, 1)``) and covariance ``P``
+        (``(2, 2)``) are replaced in place (``x_prior`` and ``P_prior`` are not kept).
+    transition : tuple of float
+        The state transition ``F``, row by row: ``(F00, F01, F10, F11)``.
+    process_noise : tuple of float
+        The process noise ``Q``, row by row.
+
+    References
+    ----------
+    R. R. Labbe, filterpy, ``KalmanFilter.predict`` (``x = Fx``, ``P = FPF' + Q``).
+    """
+    f00, f01, f10, f11 = transition
+    q00, q01, q10, q11 = process_noise
+    x, P = kf.x, kf.P
+    (x0,), (x1,) = x.tolist()
+    (p00, p01), (p10, p11) = P.tolist()
+    # x = Fx
+    x[0, 0] = f00 * x0 + f01 * x1
+    x[1, 0] = f10 * x0 + f11 * x1
+    # P = FPF' + Q, with A = FP
+    a00, a01 = f00 * p00 + f01 * p10, f00 * p01 + f01 * p11
+    a10, a11 = f10 * p00 + f11 * p10, f10 * p01 + f11 * p11
+    P[0, 0] = a00 * f00 + a01 * f01 + q00
+    P[0, 1] = a00 * f10 + a01 * f11 + q01
+    P[1, 0] = a10 * f00 + a11 * f01 + q10
+    P[1, 1] = a10 * f10 + a11 * f11 + q11
+
+
+def kalman_update_first_state(kf: KalmanFilter, z: float, r: float) -> None:
+    """:meth:`filterpy.kalman.KalmanFilter.update` of a 2-state filter that measures its
+    first state (``H = [1, 0]``, scalar ``z``), in closed form.
+
+    Parameters
+    ----------
+    kf : filterpy.kalman.KalmanFilter
+        A filter with ``dim_x = 2``, ``dim_z = 1``; its ``x`` (``(2, 1)``) and ``P``
+        (``(2, 2)``) are replaced in place (``y``, ``K``, ``S`` and the posterior copies are
+        not kept).
+    z : float
+        The measurement of the first state.
+    r : float
+        Its variance ``R``.
+
+    Notes
+    -----
+    With ``H = [1, 0]``: ``y = z - x_0``, ``S = P_00 + R``, ``K = P H' / S = [P_00, P_10] /
+    S``, and the covariance in Joseph's form, as filterpy computes it.
+
+    References
+    ----------
+    R. R. Labbe, filterpy, ``KalmanFilter.update``; Bar-Shalom, Li & Kirubarajan (2001)
+    (the Joseph form of the covariance update).
+    """
+    x, P = kf.x, kf.P
+    (x0,), (x1,) = x.tolist()
+    (p00, p01), (p10, p11) = P.tolist()
+    y = z - x0  # y = z - Hx
+    si = 1.0 / (p00 + r)  # S = HPH' + R
+    k0, k1 = p00 * si, p10 * si  # K = PH' inv(S)
+    # x = x + Ky
+    x[0, 0] = x0 + k0 * y
+    x[1, 0] = x1 + k1 * y
+    # P = (I-KH)P(I-KH)' + KRK', with I - KH = [[1 - k0, 0], [-k1, 1]] and M = (I-KH)P
+    g = 1.0 - k0
+    m00, m01 = g * p00, g * p01
+    m10, m11 = p10 - k1 * p00, p11 - k1 * p01
+    k0r, k1r = k0 * r, k1 * r
+    P[0, 0] = m00 * g + k0r * k0
+    P[0, 1] = m01 - m00 * k1 + k0r * k1
+    P[1, 0] = m10 * g + k1r * k0
+    P[1, 1] = m11 - m10 * k1 + k1r * k1
+
+
+def gated_assignment(cost: list[list[float]], gate2: float) -> list[tuple[int, int]]:
+    """Global-nearest-neighbour assignment of measurements to tracks within a gate.
+
+    Parameters
+    ----------
+    cost : list of list of float
+        Normalised squared innovation of measurement ``m`` for track ``t``, ``cost[t][m]``,
+        shape ``(T, M)``; ``inf`` where no hypothesis of the track reaches the measurement.
+    gate2 : float
+        Squared gate: pairs with ``cost >= gate2`` are never assigned.
+
+    Returns
+    -------
+    list of (int, int)
+        The assigned ``(track, measurement)`` pairs, by track.
+
+    Notes
+    -----
+    The assignment minimises the total cost with every pair outside the gate at a penalty
+    of ``1e6 gate2`` (:func:`scipy.optimize.linear_sum_assignment`), then drops those pairs:
+    it first maximises the number of gated pairs, then minimises their cost. When no track
+    and no measurement is in more than one gated pair (well-separated sources), that
+    optimum is exactly the set of gated pairs, which is returned without the solver.
+
+    References
+    ----------
+    Bar-Shalom, Li & Kirubarajan (2001) (GNN assignment).
+    """
+    allowed = [(t, m) for t, row in enumerate(cost) for m, d2 in enumerate(row) if d2 < gate2]
+    if not allowed:
+        return []
+    rows = [t for t, _ in allowed]
+    cols = [m for _, m in allowed]
+    if len(set(rows)) == len(rows) and len(set(cols)) == len(cols):
+        return allowed
+    penalty = 1e6 * gate2
+    rows, cols = linear_sum_assignment(np.array(
+        [[d2 if d2 < gate2 else penalty for d2 in row] for row in cost]))
+    return [(t, m) for t, m in zip(rows.tolist(), cols.tolist()) if cost[t][m] < gate2]
 
 
 @dataclass
@@ -509,7 +658,9 @@ class AzimuthTracker:
     -----
     Each hypothesis is a filterpy :class:`~filterpy.kalman.KalmanFilter` with state
     ``[azimuth, rate]``, ``F = [[1, dt], [0, exp(-dt / rate_decay_s)]]``, discrete
-    white-noise acceleration ``Q`` and ``H = [1, 0]``. A lateral angle ``theta`` measured
+    white-noise acceleration ``Q`` and ``H = [1, 0]``; its predict and update steps are
+    computed by :func:`kalman_predict` and :func:`kalman_update_first_state`, the same
+    equations written out for 2 x 2 matrices. A lateral angle ``theta`` measured
     at head yaw ``psi`` gives the candidates ``psi + theta`` (front) and ``psi + pi -
     theta`` (back); each hypothesis is updated with the candidate nearer to its prediction,
     the innovation wrapped to ``[-pi, pi)``. The measurement variance follows from the ITD
@@ -533,7 +684,11 @@ class AzimuthTracker:
         self._F = np.array([[1.0, dt], [0.0, math.exp(-dt / cfg.rate_decay_s)]])
         self._Q = Q_discrete_white_noise(dim=2, dt=dt, var=cfg.acceleration_noise**2)
         self._H = np.array([[1.0, 0.0]])
+        self._transition = tuple(self._F.ravel().tolist())
+        self._process_noise = tuple(self._Q.ravel().tolist())
         self._leak = math.exp(-dt / cfg.llr_memory_s)
+        self._rate_variance = float(np.deg2rad(30.0)) ** 2
+        self._max_sigma = float(np.deg2rad(20.0))
         self._tracks: list[_TrackState] = []
         self._frame = 0
         self._next_id = 1
@@ -550,27 +705,26 @@ class AzimuthTracker:
         kf.F = self._F
         kf.Q = self._Q
         kf.H = self._H
-        kf.P = np.diag([variance, np.deg2rad(30.0) ** 2])
+        kf.P = np.array([[variance, 0.0], [0.0, self._rate_variance]])
         return kf
 
-    def _lateral_variance(self, lateral: np.ndarray, strength: np.ndarray) -> np.ndarray:
-        cfg = self.config
-        sigma_itd = cfg.itd_noise_s / np.maximum(strength, 0.05)
+    def _lateral_variance(self, lateral: float, strength: float) -> float:
+        ratio = self.head_radius_m / self.speed_of_sound_m_s
+        sigma_itd = self.config.itd_noise_s / max(strength, 0.05)
         if self.itd_model == "kuhn":
-            slope = 3.0 * self.head_radius_m / self.speed_of_sound_m_s * np.cos(lateral)
+            slope = 3.0 * self.head_radius_m / self.speed_of_sound_m_s * math.cos(lateral)
         else:
             # d ITD / d theta = (a/c)(1 + cos theta)
-            slope = self.head_radius_m / self.speed_of_sound_m_s * (1.0 + np.cos(lateral))
-        sigma = sigma_itd / np.maximum(slope, 0.05 * self.head_radius_m / self.speed_of_sound_m_s)
-        return np.minimum(sigma, np.deg2rad(20.0)) ** 2
+            slope = ratio * (1.0 + math.cos(lateral))
+        sigma = sigma_itd / max(slope, 0.05 * self.head_radius_m / self.speed_of_sound_m_s)
+        return min(sigma, self._max_sigma) ** 2
 
     @staticmethod
-    def _innovation(kf: KalmanFilter, candidates: np.ndarray) -> tuple[float, float]:
-        """(innovation, candidate) for the candidate nearer the filter's prediction."""
-        azimuth = kf.x[0, 0]
-        v = bm.wrap_angle(candidates - azimuth)
-        k = int(np.argmin(np.abs(v)))
-        return float(v[k]), float(candidates[k])
+    def _innovation(azimuth: float, candidates: tuple[float, float]) -> float:
+        """The wrapped innovation of the candidate (front, back) nearer to ``azimuth``."""
+        front = bm.wrap_angle_float(candidates[0] - azimuth)
+        back = bm.wrap_angle_float(candidates[1] - azimuth)
+        return front if abs(front) <= abs(back) else back
 
     def update(self, lateral, strength, head_yaw: float) -> tuple[Track, ...]:
         """Advance one frame: predict, associate, update, manage tracks.
@@ -590,7 +744,6 @@ class AzimuthTracker:
         tuple[Track, ...]
             The confirmed tracks, by id.
         """
-        cfg = self.config
         lateral = np.asarray(lateral, dtype=float).reshape(-1)
         strength = np.asarray(strength, dtype=float).reshape(-1)
         if lateral.shape != strength.shape:
@@ -598,58 +751,63 @@ class AzimuthTracker:
                              f"{lateral.shape} and {strength.shape}")
         if not _is_number(head_yaw) or not math.isfinite(head_yaw):
             raise ValueError(f"head_yaw must be a finite number of radians, got {head_yaw!r}")
-        if not (np.all(np.isfinite(lateral)) and np.all(np.isfinite(strength))):
+        lateral, strength, head_yaw = lateral.tolist(), strength.tolist(), float(head_yaw)
+        if not all(map(math.isfinite, lateral + strength)):
             raise ValueError("lateral and strength must be finite")
         self._frame += 1
         for track in self._tracks:
             for hypothesis in track.hypotheses:
-                hypothesis.kf.predict()
+                kalman_predict(hypothesis.kf, self._transition, self._process_noise)
             track.active = False
-        variances = self._lateral_variance(lateral, strength)
+        variances = [self._lateral_variance(theta, s) for theta, s in zip(lateral, strength)]
         # candidates per measurement: front psi + theta, back psi + pi - theta
-        candidates = np.stack([head_yaw + lateral, head_yaw + np.pi - lateral], axis=1)
+        candidates = [(head_yaw + theta, head_yaw + math.pi - theta) for theta in lateral]
         assigned = self._associate(candidates, variances)
         for t, m in assigned:
             self._correct(self._tracks[t], candidates[m], variances[m])
-        unassigned = sorted(set(range(lateral.size)) - {m for _, m in assigned},
+        unassigned = sorted(set(range(len(lateral))) - {m for _, m in assigned},
                             key=lambda m: -strength[m])
         for m in unassigned:
             self._tracks.append(_TrackState(
-                hypotheses=[_Hypothesis(self._new_filter(float(bm.wrap_angle(c)), variances[m]))
+                hypotheses=[_Hypothesis(self._new_filter(bm.wrap_angle_float(c), variances[m]))
                             for c in candidates[m]],
                 born_frame=self._frame, last_update_frame=self._frame))
         self._manage()
         return self.tracks()
 
-    def _associate(self, candidates: np.ndarray, variances: np.ndarray) -> list[tuple[int, int]]:
-        n_tracks, n_meas = len(self._tracks), candidates.shape[0]
+    def _associate(self, candidates: list[tuple[float, float]],
+                   variances: list[float]) -> list[tuple[int, int]]:
+        n_tracks, n_meas = len(self._tracks), len(candidates)
         if n_tracks == 0 or n_meas == 0:
             return []
-        cost = np.full((n_tracks, n_meas), np.inf)
-        for t, track in enumerate(self._tracks):
-            for hypothesis in track.hypotheses:
-                kf = hypothesis.kf
-                innovation = bm.wrap_angle(candidates - kf.x[0, 0])  # (K, 2)
-                d2 = np.min(innovation**2, axis=1) / (kf.P[0, 0] + variances)
-                cost[t] = np.minimum(cost[t], d2)
         gate2 = self.config.gate**2
-        allowed = cost < gate2
-        if not allowed.any():
-            return []
-        rows, cols = linear_sum_assignment(np.where(allowed, cost, 1e6 * gate2))
-        return [(int(t), int(m)) for t, m in zip(rows, cols) if allowed[t, m]]
+        wrap = bm.wrap_angle_float
+        cost = []
+        for track in self._tracks:
+            row = [math.inf] * n_meas
+            for hypothesis in track.hypotheses:
+                azimuth, p00 = hypothesis.kf.x.item(0), hypothesis.kf.P.item(0)
+                for m, (front, back) in enumerate(candidates):
+                    v_front, v_back = wrap(front - azimuth), wrap(back - azimuth)
+                    # d^2 = min(v^2) / (P_00 + R), the normalised innovation of the nearer
+                    d2 = min(v_front * v_front, v_back * v_back) / (p00 + variances[m])
+                    if d2 < row[m]:
+                        row[m] = d2
+            cost.append(row)
+        return gated_assignment(cost, gate2)
 
-    def _correct(self, track: _TrackState, candidates: np.ndarray, variance: float) -> None:
-        R = np.array([[variance]])
+    def _correct(self, track: _TrackState, candidates: tuple[float, float],
+                 variance: float) -> None:
         for hypothesis in track.hypotheses:
             kf = hypothesis.kf
-            innovation, _ = self._innovation(kf, candidates)
-            S = kf.P[0, 0] + variance
+            azimuth, p00 = kf.x.item(0), kf.P.item(0)
+            innovation = self._innovation(azimuth, candidates)
+            S = p00 + variance
             # log N(v; 0, S) up to a constant: -(v^2 / S + log S) / 2
             hypothesis.log_likelihood = (self._leak * hypothesis.log_likelihood
                                          - 0.5 * (innovation**2 / S + math.log(S)))
-            kf.update(np.array([[kf.x[0, 0] + innovation]]), R=R)
-            kf.x[0, 0] = float(bm.wrap_angle(kf.x[0, 0]))
+            kalman_update_first_state(kf, azimuth + innovation, variance)
+            kf.x[0, 0] = bm.wrap_angle_float(kf.x.item(0))
         if len(track.hypotheses) == 2:
             a, b = track.hypotheses
             track.llr = b.log_likelihood - a.log_likelihood
@@ -678,23 +836,24 @@ class AzimuthTracker:
             kept.append(track)
         # merge confirmed tracks that have converged onto one source
         kept.sort(key=lambda track: (track.id == 0, track.born_frame))
-        merged: list[_TrackState] = []
+        merged: list[tuple[_TrackState, float]] = []
         for track in kept:
-            duplicate = any(
-                other.id and track.id and abs(float(bm.wrap_angle(track.kf.x[0, 0] - other.kf.x[0, 0])))
-                < cfg.merge_distance for other in merged)
+            azimuth = track.kf.x.item(0)
+            duplicate = track.id and any(
+                other.id and abs(bm.wrap_angle_float(azimuth - other_azimuth)) < cfg.merge_distance
+                for other, other_azimuth in merged)
             if not duplicate:
-                merged.append(track)
-        self._tracks = merged
+                merged.append((track, azimuth))
+        self._tracks = [track for track, _ in merged]
 
     def tracks(self) -> tuple[Track, ...]:
         """The confirmed tracks now, by id."""
         dt = self.config.frame_s
         out = []
         for track in sorted((t for t in self._tracks if t.id), key=lambda t: t.id):
-            kf = track.kf
-            out.append(Track(id=track.id, azimuth_world=float(bm.wrap_angle(kf.x[0, 0])),
-                             variance=float(kf.P[0, 0]), rate=float(kf.x[1, 0]),
+            (azimuth,), (rate,) = track.kf.x.tolist()
+            out.append(Track(id=track.id, azimuth_world=bm.wrap_angle_float(azimuth),
+                             variance=track.kf.P.item(0), rate=rate,
                              active=track.active, front_back_resolved=track.resolved,
                              age_s=(self._frame - track.born_frame) * dt,
                              silent_s=(self._frame - track.last_update_frame) * dt))
@@ -745,7 +904,8 @@ class LocalisationExpert:
         estimate = self.cues.estimate(ear_signals)
         lateral, strength = estimate.lateral, estimate.strength
         if lateral.size == 1 and math.isfinite(estimate.lateral_ild) \
-                and abs(estimate.lateral_ild) > np.deg2rad(30.0) and abs(lateral[0]) > np.deg2rad(30.0) \
+                and abs(estimate.lateral_ild) > _CONTRADICTION_RAD \
+                and abs(lateral[0]) > _CONTRADICTION_RAD \
                 and np.sign(estimate.lateral_ild) != np.sign(lateral[0]):
             # the level difference contradicts the time difference: a spurious peak
             lateral, strength = lateral[:0], strength[:0]

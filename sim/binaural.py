@@ -162,11 +162,16 @@ class SourceGeometry(NamedTuple):
     direction_head: np.ndarray
 
 
+def _all_finite(array: np.ndarray) -> bool:
+    # the ufunc reductions themselves: ndarray.all() adds a Python-level wrapper
+    return bool(np.logical_and.reduce(np.isfinite(array), axis=None))
+
+
 def _as_array(value, shape: tuple, name: str) -> np.ndarray:
     array = np.asarray(value, dtype=float)
     if array.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {array.shape}")
-    if not np.all(np.isfinite(array)):
+    if not _all_finite(array):
         raise ValueError(f"{name} contains NaN or infinite values")
     return array
 
@@ -202,26 +207,27 @@ def source_geometry(source_positions_world, mic_positions_world, head_rotation,
     sources = np.asarray(source_positions_world, dtype=float)
     if sources.ndim != 2 or sources.shape[1] != 3:
         raise ValueError(f"source_positions_world must have shape (S, 3), got {sources.shape}")
-    if not np.all(np.isfinite(sources)):
+    if not _all_finite(sources):
         raise ValueError("source_positions_world contains NaN or infinite values")
-    centre = mics.mean(axis=0)
+    centre = (mics[0] + mics[1]) / 2.0
     axis = mics[0] - mics[1]
-    span = np.linalg.norm(axis)
+    span = math.sqrt(axis.dot(axis))  # |e|, as np.linalg.norm computes it
     if span <= 0.0:
         raise ValueError("mic_positions_world: the two microphones coincide")
     axis = axis / span
     offset = sources - centre
-    distance = np.linalg.norm(offset, axis=1)
-    inside = np.flatnonzero(distance <= head_radius_m)
-    if inside.size:
-        i = int(inside[0])
+    # r = sqrt(sum_i offset_i^2), as np.linalg.norm(offset, axis=1) computes it
+    distance = np.sqrt(np.add.reduce(offset * offset, axis=1))
+    if distance.size and np.minimum.reduce(distance) <= head_radius_m:
+        i = int(np.flatnonzero(distance <= head_radius_m)[0])
         raise ValueError(f"source_positions_world[{i}] is inside the head: {distance[i]:.4f} m "
                          f"from its centre, radius {head_radius_m} m")
     direction = offset / distance[:, None]
-    cos_left = np.clip(direction @ axis, -1.0, 1.0)
+    cos_left = np.minimum(np.maximum(direction @ axis, -1.0), 1.0)
     lateral = np.arcsin(cos_left)  # sin(lateral) = u . e
-    incidence_left = np.arccos(cos_left)  # cos(incidence_L) = u . e
-    incidence = np.stack([incidence_left, np.pi - incidence_left], axis=1)
+    incidence = np.empty((cos_left.size, 2))
+    incidence[:, 0] = np.arccos(cos_left)  # cos(incidence_L) = u . e
+    incidence[:, 1] = np.pi - incidence[:, 0]
     return SourceGeometry(distance, lateral, incidence, direction @ rotation)
 
 
@@ -329,16 +335,28 @@ class SphericalHead(HeadModel):
     def cues(self, geometry: SourceGeometry, n_fft: int) -> tuple[np.ndarray, np.ndarray]:
         cfg = self.config
         itd = bm.itd(geometry.lateral, cfg.itd_model, cfg.head_radius_m, cfg.speed_of_sound_m_s)
-        travel = geometry.distance / cfg.speed_of_sound_m_s + self.lead_samples / cfg.fs
-        # t_left = r/c - ITD/2, t_right = r/c + ITD/2
-        delays = np.stack([travel - itd / 2, travel + itd / 2], axis=1)
         alpha = bm.head_shadow_alpha(geometry.incidence)
-        position = (alpha - bm.ALPHA_MIN) / (2.0 - bm.ALPHA_MIN) * (self._N_ALPHA - 1)
-        low = np.clip(np.floor(position).astype(int), 0, self._N_ALPHA - 2)
-        frac = (position - low)[..., None]
+        # per source and ear in Python floats (a few values: numpy's call overhead would
+        # dominate), by the same operations as on arrays
+        lead_s = self.lead_samples / cfg.fs
+        top = self._N_ALPHA - 2
+        delays, low, frac = [], [], []
+        for distance, tau, ears in zip(geometry.distance.tolist(), itd.tolist(), alpha.tolist()):
+            travel = distance / cfg.speed_of_sound_m_s + lead_s
+            # t_left = r/c - ITD/2, t_right = r/c + ITD/2
+            delays.append((travel - tau / 2, travel + tau / 2))
+            for value in ears:
+                # table position of alpha on the grid [alpha_min, 2] of N_alpha values
+                position = (value - bm.ALPHA_MIN) / (2.0 - bm.ALPHA_MIN) * (self._N_ALPHA - 1)
+                k = min(max(math.floor(position), 0), top)
+                low.append(k)
+                frac.append(position - k)
+        n_sources = len(delays)
+        low = np.array(low, dtype=np.intp).reshape(n_sources, 2)
+        frac = np.array(frac).reshape(n_sources, 2, 1)
         table = self._table(n_fft)
         spectra = (1.0 - frac) * table[low] + frac * table[low + 1]
-        return delays, spectra
+        return np.array(delays).reshape(n_sources, 2), spectra
 
 
 class SofaHead(HeadModel):
@@ -464,6 +482,9 @@ class BinauralRenderer:
         n_rows = 2 * self.n_sources + (2 if self.config.snr_db is not None else 0)
         self._context = np.zeros((n_rows, self._context_length))
         self._ramps: dict[int, np.ndarray] = {}
+        self._all_active = np.ones(self.n_sources)
+        self._all_active.setflags(write=False)
+        self._window_indices: dict[tuple[int, int], np.ndarray] = {}
         self._previous: tuple | None = None  # geometry, gate and cues at the last frame's end
         self._noise_context: np.ndarray | None = None
         self._noise_filters: dict[int, np.ndarray] = {}
@@ -527,11 +548,11 @@ class BinauralRenderer:
         if signals.ndim != 2 or signals.shape[0] != self.n_sources or signals.shape[1] < 1:
             raise ValueError(f"source_signals must have shape ({self.n_sources}, n), "
                              f"got {signals.shape}")
-        if not np.all(np.isfinite(signals)):
+        if not _all_finite(signals):
             raise ValueError("source_signals contains NaN or infinite samples")
         n = signals.shape[1]
         if active is None:
-            gate = np.ones(self.n_sources)
+            gate = self._all_active
         else:
             gate = np.asarray(active, dtype=bool).astype(float)
             if gate.shape != (self.n_sources,):
@@ -542,7 +563,7 @@ class BinauralRenderer:
                              f"got {positions.shape}")
         geometry = source_geometry(positions, mic_positions_world, head_rotation,
                                    cfg.head_radius_m)
-        if self.n_sources and geometry.distance.max() > cfg.max_distance_m:
+        if self.n_sources and np.maximum.reduce(geometry.distance) > cfg.max_distance_m:
             i = int(np.argmax(geometry.distance))
             raise ValueError(f"source_positions_world[{i}] is {geometry.distance[i]:.1f} m from "
                              f"the head, beyond max_distance_m = {cfg.max_distance_m} m")
@@ -559,34 +580,38 @@ class BinauralRenderer:
         self._previous = (geometry, gate, n_fft, delays, gains, spectra)
 
         ramp = self._ramp(n)  # w_j = (j + 1) / n
-        rows = []
+        n_channels = 2 * self.n_sources
+        n_rows = self._context.shape[0]
+        if n_rows == 0:
+            return np.zeros((2, n))
+        # one block of all channels (each source at each ear, then the white noises), the
+        # last input samples of the previous frame in front
+        block = np.empty((n_rows, context + n))
+        block[:, :context] = self._context
         if self.n_sources:
-            emitted = signals * gate[:, None] if np.array_equal(gate, gate0) else \
+            emitted = signals * gate[:, None] if gate is gate0 or np.array_equal(gate, gate0) else \
                 signals * (gate0[:, None] + (gate - gate0)[:, None] * ramp)
             line = np.concatenate([self._history, emitted], axis=1)
             self._history = line[:, n:]
-            delayed = self._delay_lines(line, delays0, delays, ramp)
+            delayed = block[:n_channels, context:].reshape(self.n_sources, 2, n)
+            self._delay_lines(line, delays0, delays, ramp, out=delayed)
             delayed *= gains0[:, None, None] + (gains - gains0)[:, None, None] * ramp
-            rows.append(delayed.reshape(2 * self.n_sources, n))
         if cfg.snr_db is not None:
-            rows.append(self.rng.standard_normal((2, n)))
-        if not rows:
-            return np.zeros((2, n))
-        block = np.concatenate([self._context, np.concatenate(rows, axis=0)], axis=1)
+            block[n_channels:, context:] = self.rng.standard_normal((2, n))
         self._context = block[:, n:] if context else block[:, :0]
         spectrum = np.fft.rfft(block, n_fft, axis=-1)
-        n_channels = 2 * self.n_sources
         ears = np.zeros((2, 2, spectrum.shape[1]), dtype=complex)  # (prev/now, ear, bin)
         if self.n_sources:
             per_source = spectrum[:n_channels].reshape(self.n_sources, 2, -1)
-            ears[0] = np.einsum("seb,seb->eb", per_source, spectra0)
-            ears[1] = np.einsum("seb,seb->eb", per_source, spectra)
+            # E_k,e = sum_s X_s,e H_k,s,e for the previous (k = 0) and current (k = 1) filters
+            np.einsum("seb,seb->eb", per_source, spectra0, out=ears[0])
+            np.einsum("seb,seb->eb", per_source, spectra, out=ears[1])
         if cfg.snr_db is not None:
             noise = self._noise_spectra(n_fft)
             white = spectrum[n_channels:]
             # left = h_1 * n_1; right = h_Gamma * n_1 + h_sqrt(1 - Gamma^2) * n_2
-            diffuse = np.stack([white[0] * noise[0], white[0] * noise[1] + white[1] * noise[2]])
-            ears += diffuse
+            ears[:, 0] += white[0] * noise[0]
+            ears[:, 1] += white[0] * noise[1] + white[1] * noise[2]
         filtered = np.fft.irfft(ears, n_fft, axis=-1)[..., context:context + n]
         # y = (1 - w) h_prev * x + w h_now * x
         return filtered[0] + (filtered[1] - filtered[0]) * ramp
@@ -599,8 +624,9 @@ class BinauralRenderer:
         return ramp
 
     def _delay_lines(self, line: np.ndarray, delays0: np.ndarray, delays: np.ndarray,
-                     ramp: np.ndarray) -> np.ndarray:
-        """Read every source's delay line at each ear: shape ``(S, 2, n)``.
+                     ramp: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """Read every source's delay line at each ear: shape ``(S, 2, n)``, into ``out`` if
+        given.
 
         ``line`` holds the emitted samples, shape ``(S, H + n)``; the delay (samples) moves
         linearly from ``delays0`` to ``delays`` (``(S, 2)``) across the frame.
@@ -610,11 +636,11 @@ class BinauralRenderer:
         offset = (self._max_delay - delays0)[:, :, None] - (delays - delays0)[:, :, None] * ramp
         middle = np.floor(offset[:, :, n // 2])
         mu = offset - middle[:, :, None]
-        if mu.min() >= -0.5 and mu.max() < 1.5:
-            # contiguous reads: one window of n + 3 samples per source and ear
+        if np.minimum.reduce(mu, axis=None) >= -0.5 and np.maximum.reduce(mu, axis=None) < 1.5:
+            # contiguous reads: one window of n + 3 samples per source and ear, gathered from
+            # the flattened lines at s L + start + (0 .. n + 2)
             start = middle.astype(np.intp) - 1
-            windows = np.lib.stride_tricks.sliding_window_view(line, n + 3, axis=1)
-            window = windows[np.arange(self.n_sources)[:, None], start]
+            window = line.take(self._window_index(n, line.shape[1]) + start[:, :, None])
             taps = [window[..., k:k + n] for k in range(4)]
         else:
             read = np.arange(n) + offset
@@ -626,9 +652,24 @@ class BinauralRenderer:
         # Lagrange, order 3, points -1..2: y = p ((mu+1) x_2 - (mu-2) x_-1) / 6
         #     + q ((mu-1) x_0 - mu x_1) / 2, with p = mu (mu-1), q = (mu+1)(mu-2)
         mu1, mu_1, mu_2 = mu + 1.0, mu - 1.0, mu - 2.0
-        p = mu * mu_1
-        q = mu1 * mu_2
-        return (p * (mu1 * taps[3] - mu_2 * taps[0])) / 6.0 + (q * (mu_1 * taps[1] - mu * taps[2])) / 2.0
+        outer = mu1 * taps[3]
+        outer -= mu_2 * taps[0]
+        outer *= mu * mu_1  # p
+        outer /= 6.0
+        inner = mu_1 * taps[1]
+        inner -= mu * taps[2]
+        inner *= mu1 * mu_2  # q
+        inner /= 2.0
+        return np.add(outer, inner, out=out)
+
+    def _window_index(self, n: int, length: int) -> np.ndarray:
+        """Flat indices ``s length + j``, ``j = 0 .. n + 2``, shape ``(S, 1, n + 3)``."""
+        key = (n, length)
+        index = self._window_indices.get(key)
+        if index is None:
+            index = (np.arange(self.n_sources)[:, None, None] * length + np.arange(n + 3))
+            self._window_indices[key] = index
+        return index
 
 
 def write_wav(path: str | os.PathLike, signals, fs: float, peak_normalise: bool = False) -> None:

@@ -9,7 +9,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from robot import binaural_model as bm
-from robot.localisation import (CueEstimator, LocalisationExpert, LocaliserConfig, TrackerConfig)
+from scipy.optimize import linear_sum_assignment
+
+from robot.localisation import (AzimuthTracker, CueEstimator, LocalisationExpert, LocaliserConfig,
+                                TrackerConfig, gated_assignment, kalman_predict,
+                                kalman_update_first_state)
 from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
 from sim.sources import make_source
 
@@ -156,3 +160,67 @@ def test_estimator_is_independent_of_the_tracker():
     frames = run([10], frames=5)
     assert frames[-1].estimate.itd_s.size == 1
     assert estimator.estimate(np.zeros((2, N))).itd_s.size == 0
+
+
+def _filterpy_reference(x0, p0, F, Q):
+    from filterpy.kalman import KalmanFilter
+    kf = KalmanFilter(dim_x=2, dim_z=1)
+    kf.x = np.array(x0, dtype=float).reshape(2, 1)
+    kf.P = np.array(p0, dtype=float)
+    kf.F, kf.Q, kf.H = np.array(F, dtype=float), np.array(Q, dtype=float), np.array([[1.0, 0.0]])
+    return kf
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_closed_form_kalman_steps_match_filterpy(seed):
+    """The closed-form 2-state predict/update against filterpy's KalmanFilter (as filterpy
+    tests its class against its functional form): same x and P after 200 steps."""
+    rng = np.random.default_rng(seed)
+    tracker = AzimuthTracker(TrackerConfig())
+    generic = rng.normal(size=(2, 2))  # any 2 x 2 transition, scaled to stay bounded
+    generic /= 1.01 * np.max(np.abs(np.linalg.eigvals(generic)))
+    for F, Q in ((tracker._F, tracker._Q), (generic, tracker._Q * 3.0)):
+        x0, p0 = [rng.normal(), rng.normal()], np.diag(rng.uniform(1e-4, 1.0, 2))
+        reference, fast = _filterpy_reference(x0, p0, F, Q), _filterpy_reference(x0, p0, F, Q)
+        transition, noise = tuple(np.ravel(F).tolist()), tuple(np.ravel(Q).tolist())
+        for _ in range(200):
+            reference.predict()
+            kalman_predict(fast, transition, noise)
+            assert np.allclose(fast.x, reference.x, rtol=0, atol=1e-12)
+            assert np.allclose(fast.P, reference.P, rtol=0, atol=1e-12)
+            if rng.random() < 0.7:
+                z, r = reference.x[0, 0] + rng.normal(scale=0.1), rng.uniform(1e-5, 1e-1)
+                reference.update(np.array([[z]]), R=np.array([[r]]))
+                kalman_update_first_state(fast, z, r)
+                assert np.allclose(fast.x, reference.x, rtol=0, atol=1e-12)
+                assert np.allclose(fast.P, reference.P, rtol=0, atol=1e-12)
+
+
+@given(st.lists(st.lists(st.one_of(st.floats(0.0, 30.0), st.just(math.inf)), min_size=1,
+                         max_size=4), min_size=1, max_size=5))
+@settings(max_examples=300, deadline=None)
+def test_gated_assignment_is_the_gated_linear_sum_assignment(rows):
+    width = len(rows[0])
+    cost = [(row * width)[:width] for row in rows]
+    gate2 = 16.0
+    matrix = np.array(cost)
+    t, m = linear_sum_assignment(np.where(matrix < gate2, matrix, 1e6 * gate2))
+    expected = [(int(a), int(b)) for a, b in zip(t, m) if matrix[a, b] < gate2]
+    assert gated_assignment(cost, gate2) == expected
+
+
+@given(st.floats(-50.0, 50.0))
+def test_wrap_angle_float_is_wrap_angle(angle):
+    assert bm.wrap_angle_float(angle) == float(bm.wrap_angle(angle))
+    assert -np.pi <= bm.wrap_angle_float(angle) < np.pi
+
+
+def test_small_and_large_itd_arrays_invert_alike():
+    """Small arrays take the per-value path of lateral_from_itd, large ones the vectorised:
+    the same values, bit for bit."""
+    itd = np.random.default_rng(3).uniform(-8e-4, 8e-4, 3000)
+    whole = bm.lateral_from_itd(itd)
+    pieces = np.concatenate([bm.lateral_from_itd(itd[i:i + 3]) for i in range(0, itd.size, 3)])
+    assert np.array_equal(whole, pieces)
+    assert bm.lateral_from_itd(np.zeros((2, 0))).shape == (2, 0)
+    assert bm.lateral_from_itd(0.0) == 0.0
