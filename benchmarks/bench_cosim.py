@@ -122,6 +122,9 @@ def main() -> int:
     parser.add_argument("--hour", action="store_true", help="also run one simulated hour")
     args = parser.parse_args()
     cpu = pin_to_one_core()
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1)  # as dwmod cosim runs its loops
     from sim.scenario import bundled_scenario_path, load_scenario
 
     scenario = load_scenario(bundled_scenario_path("fire"))

@@ -73,9 +73,17 @@ class RunResult:
 
 def simulate_run(task: tuple) -> RunResult:
     """One run; a top-level function so worker processes can take it."""
-    from sim.cosim import CoSimulation
+    from threadpoolctl import threadpool_limits
 
     scenario, config, strategy, run, seed = task
+    # One BLAS thread: the loop's matrix products are small, and runs go to processes.
+    with threadpool_limits(limits=1):
+        return _simulate_run(scenario, config, strategy, run, seed)
+
+
+def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
+    from sim.cosim import CoSimulation
+
     sim = CoSimulation(scenario, config, seed)
     T = scenario.n_frames
     yaw = np.full(T, np.nan)
