@@ -27,7 +27,6 @@ import io
 import json
 import math
 import multiprocessing
-import os
 import signal
 import sys
 import time

@@ -101,27 +101,39 @@ def object_timeline(scenario: Scenario) -> bytes:
     return _png(fig)
 
 
-def mean_focus(scenario: Scenario, focus: dict[str, np.ndarray], runs: int,
-               error_rate_text: str) -> bytes:
-    """Fig. 5 style: the mean focused object number (0 = rest) over runs, per strategy."""
+def _focus_figure(scenario: Scenario, curves: dict[str, np.ndarray], title: str,
+                  ylabel: str, none_label: str) -> bytes:
+    """The ideal schedule's object number over frames, dashed, and one curve per entry of
+    ``curves`` (name → mean object number per frame, 0 for none)."""
     ids = np.array([0] + [o.id for o in scenario.objects])
     fig = Figure(figsize=(10, 4.2), layout="constrained")
     ax = fig.add_subplot()
     frames = np.arange(scenario.n_frames)
     ax.plot(frames, ids[scenario.ideal_focus + 1], "--", color=STRATEGY_COLOURS["ideal"],
             linewidth=2, label="ideal")
-    for name, values in focus.items():
-        mean = ids[values.astype(np.int64) + 1].mean(axis=0)
-        ax.plot(frames, mean, color=STRATEGY_COLOURS.get(name, None), linewidth=1.2,
-                label=name)
-    ax.set_yticks(ids, ["rest"] + [f"o{i}" for i in ids[1:]])
+    for name, mean in curves.items():
+        ax.plot(frames[:mean.size], mean, color=STRATEGY_COLOURS.get(name.split()[0]),
+                linewidth=1.2, label=name)
+    ax.set_yticks(ids, [none_label] + [f"o{i}" for i in ids[1:]])
     ax.set_xlabel(f"frame n ({scenario.frame_s * 1000:g} ms each)")
-    ax.set_ylabel("focused object (mean over runs)")
+    ax.set_ylabel(ylabel)
     ax.set_xlim(0, scenario.n_frames)
-    ax.set_title(f"Mean focused object over {runs} runs, {error_rate_text}")
+    ax.set_title(title)
     ax.legend(loc="upper left", fontsize=8)
     ax.grid(alpha=0.3)
     return _png(fig)
+
+
+def mean_focus(scenario: Scenario, focus: dict[str, np.ndarray], runs: int,
+               error_rate_text: str) -> bytes:
+    """Fig. 5 style: the mean focused object number (0 = rest) over runs, per strategy.
+
+    ``focus`` maps a strategy to its object indices (-1 rest), ``(n_runs, n_frames)``.
+    """
+    ids = np.array([0] + [o.id for o in scenario.objects])
+    curves = {name: ids[values.astype(np.int64) + 1].mean(axis=0) for name, values in focus.items()}
+    return _focus_figure(scenario, curves, f"Mean focused object over {runs} runs, {error_rate_text}",
+                         "focused object (mean over runs)", "rest")
 
 
 def moves_versus_error_rate(rates: np.ndarray, stats: dict[str, dict[str, list]],
@@ -172,24 +184,10 @@ def head_yaw_over_truth(scenario: Scenario, run, strategy: str) -> bytes:
 def cosim_focus(scenario: Scenario, runs_by_strategy: dict) -> bytes:
     """Co-simulation: the mean focused object number (0 = none) over runs, per strategy,
     beside the ideal schedule (Fig. 5 style)."""
-    ids = np.array([0] + [o.id for o in scenario.objects])
-    fig = Figure(figsize=(10, 4.2), layout="constrained")
-    ax = fig.add_subplot()
-    frames = np.arange(scenario.n_frames)
-    ax.plot(frames, ids[scenario.ideal_focus + 1], "--", color=STRATEGY_COLOURS["ideal"],
-            linewidth=2, label="ideal")
+    curves = {}
     for name, runs in runs_by_strategy.items():
-        if not runs:
-            continue
-        T = min(r.focus_object.size for r in runs)
-        mean = np.mean([r.focus_object[:T] for r in runs], axis=0)
-        ax.plot(frames[:T], mean, color=STRATEGY_COLOURS.get(name), linewidth=1.2,
-                label=f"{name} ({len(runs)} runs)")
-    ax.set_yticks(ids, ["none"] + [f"o{i}" for i in ids[1:]])
-    ax.set_xlim(0, scenario.n_frames)
-    ax.set_xlabel(f"frame n ({scenario.frame_s * 1000:g} ms each)")
-    ax.set_ylabel("object behind the focused track (mean)")
-    ax.set_title("Co-simulation: focused object over time")
-    ax.legend(loc="upper left", fontsize=8)
-    ax.grid(alpha=0.3)
-    return _png(fig)
+        if runs:
+            T = min(r.focus_object.size for r in runs)
+            curves[f"{name} ({len(runs)} runs)"] = np.mean([r.focus_object[:T] for r in runs], axis=0)
+    return _focus_figure(scenario, curves, "Co-simulation: focused object over time",
+                         "object behind the focused track (mean)", "none")

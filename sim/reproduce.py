@@ -13,7 +13,6 @@ and writes, atomically, to ``--out``:
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import json
@@ -23,7 +22,7 @@ from dataclasses import asdict, fields
 
 import numpy as np
 
-from dwmod import STRATEGIES, ModelConfig
+from dwmod import ModelConfig
 from sim.errors import InputError
 from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
 from sim.scenario import Scenario, bundled_scenario_path, count_moves, load_scenario
