@@ -318,3 +318,14 @@ def test_a_frame_with_no_label_at_all_keeps_the_category_by_default():
     literal = DynamicWeighting(LABELS, 3, config=ModelConfig(unperceived="category"))
     run_frames(literal, [talk] * 3)
     assert literal.step(silent).incongruent[0, 2]
+
+
+def test_three_modalities_make_finer_categories():
+    # Audio, visual and a third label (e.g. an action: 1 walking, 2 falling): two talking
+    # persons, one of them falling. With two modalities both share one category; the third
+    # modality makes the falling one unique, hence incongruent.
+    two = DynamicWeighting((4, 3), 3).step(obs([(TALK, PERSON), (TALK, PERSON), (TALK, PERSON)]))
+    three = DynamicWeighting((4, 3, 3), 3).step(
+        obs([(TALK, PERSON, 1), (TALK, PERSON, 1), (TALK, PERSON, 2)]))
+    assert not two.incongruent.any()
+    np.testing.assert_array_equal(three.incongruent[0], [False, False, True])

@@ -138,3 +138,22 @@ def test_paper_direction_of_effect_at_40_percent(fire):
     assert s["dynamic"]["mean_moves"] < s["binary"]["mean_moves"] / 10
     assert s["dynamic"]["var_moves"] < s["binary"]["var_moves"] / 10
     assert s["reflex"]["on_target_fraction"] < s["dynamic"]["on_target_fraction"]
+
+
+def test_a_scenario_with_a_third_modality_runs_through_the_loop():
+    raw = {
+        "name": "three", "n_frames": 40,
+        "modalities": [{"name": "audio", "labels": ["talking"]},
+                       {"name": "visual", "labels": ["person"], "needs_view": True},
+                       {"name": "action", "labels": ["standing", "falling"]}],
+        "objects": [
+            {"id": k, "azimuth_deg": 10 * k,
+             "labels": {"audio": [[0, 40, "talking"]], "visual": [[0, 40, "person"]],
+                        "action": [[0, 40, "falling" if k == 3 else "standing"]]}}
+            for k in (1, 2, 3)],
+        "ideal": [[0, 40, 3]],
+    }
+    scenario = parse_scenario(raw, "three.yaml")
+    run = simulate(scenario, "dynamic", run_seeds(0, 1))["dynamic"]
+    assert run.focus[0, -1] == 2  # the falling person
+    assert count_moves(run.focus[0]) == 1
