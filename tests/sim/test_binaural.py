@@ -228,7 +228,7 @@ def test_missing_sofar_names_the_extra(monkeypatch, tmp_path):
 
 
 def test_sofa_hrirs_render_the_measured_delays(tmp_path):
-    sofar = pytest.importorskip("sofar")
+    import sofar  # the test extra installs it
     azimuths = np.arange(0, 360, 5.0)
     delays = np.round(10 * np.sin(np.deg2rad(azimuths))).astype(int)  # right-ear lag, samples
     ir = np.zeros((azimuths.size, 2, 64))
