@@ -37,7 +37,7 @@ import numpy as np
 
 from sim.errors import InputError
 from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
-from sim.scenario import Scenario, count_moves, load_scenario
+from sim.scenario import Scenario, load_scenario
 
 STRATEGY_ORDER = ("dynamic", "binary", "reflex")
 #: Tolerance of "facing" an object in the co-simulation (and in its label-level twin):
@@ -173,16 +173,29 @@ def run_metrics(scenario: Scenario, result: RunResult) -> dict:
             target = np.full(T, k)
             fire_turns.append(bool(facing(scenario, result.yaw, result.true_azimuth, target)[window].any()))
     before, after = attended_errors(scenario, result)
-    return {"moves": _moves(result),
+    moves, focus_changes = _moves(result, scenario.rest_azimuth)
+    return {"moves": moves, "focus_changes": focus_changes,
             "on_target_fraction": float(on.mean()) if T else float("nan"),
             "latency_s": latency, "fire_turns": fire_turns,
             "attended_error_before": before, "attended_error_after": after,
             "realtime_factor": T * scenario.frame_s / result.wall_s if result.wall_s > 0 else float("nan")}
 
 
-def _moves(result: RunResult) -> int:
-    """Head movements: changes of the attended object (the model's focus slot)."""
-    return int(count_moves(result.focus_slot))
+def _moves(result: RunResult, rest_azimuth: float) -> tuple[int, int]:
+    """Head movements, and changes of the attended object.
+
+    A head movement is a change of the attended object (the model's focus slot) that
+    moves the motor order by more than ``FACING_TOLERANCE``: passing the focus between two
+    tracks of one talker, or between neighbours a few degrees apart, does not turn the
+    head. At the label level the objects of a scenario stand further apart than that, so
+    the two counts agree there.
+    """
+    from sim.gepe import wrap_angle
+
+    changes = np.flatnonzero(np.diff(result.focus_slot, prepend=-1) != 0)
+    before = np.concatenate(([rest_azimuth], result.motor))[changes]
+    jumps = np.abs(wrap_angle(result.motor[changes] - before)) > FACING_TOLERANCE
+    return int(np.count_nonzero(jumps)), int(changes.size)
 
 
 def attended_errors(scenario: Scenario, result: RunResult) -> tuple[list, list]:
@@ -241,6 +254,7 @@ def summarise_runs(scenario: Scenario, results: list[RunResult]) -> dict:
     """Statistics over runs of one strategy (population variance, as the paper's)."""
     per_run = [run_metrics(scenario, r) for r in results]
     moves = np.array([m["moves"] for m in per_run], dtype=float)
+    focus_changes = np.array([m["focus_changes"] for m in per_run], dtype=float)
     latency = np.array([x for m in per_run for x in m["latency_s"]], dtype=float)
     fire = [x for m in per_run for x in m["fire_turns"]]
     before = [x for m in per_run for x in m["attended_error_before"]]
@@ -253,6 +267,7 @@ def summarise_runs(scenario: Scenario, results: list[RunResult]) -> dict:
         "runs": len(results),
         "mean_moves": float(moves.mean()),
         "var_moves": float(moves.var()),
+        "mean_focus_changes": float(focus_changes.mean()),
         "on_target_fraction": float(np.mean([m["on_target_fraction"] for m in per_run])),
         "latency_s_mean": float(np.nanmean(latency)) if np.isfinite(latency).any() else None,
         "missed_event_fraction": float(np.mean(~np.isfinite(latency))) if latency.size else 0.0,
@@ -454,19 +469,23 @@ def format_table(metrics: dict, elapsed: float) -> str:
     lines = [f"Scenario '{metrics['scenario']}', {metrics['runs']} run(s) per strategy, "
              f"seed {metrics['seed']}, camera every {metrics['camera_every']} frame(s)"
              + (" — INTERRUPTED, partial results" if metrics["interrupted"] else ""),
-             f"{'':<9}{'level':<7}{'moves':>8}{'var':>8}{'on target':>11}{'latency s':>11}"
-             f"{'fire<1s':>9}{'err before':>12}{'err after':>11}"]
+             f"{'':<9}{'level':<7}{'moves':>9}{'variance':>11}{'on target':>11}"
+             f"{'latency s':>11}{'fire<1s':>9}{'err before':>12}{'err after':>11}"]
     for name, s in metrics["strategies"].items():
-        lines.append(f"{name:<9}{'cosim':<7}{s['mean_moves']:>8.2f}{s['var_moves']:>8.2f}"
+        lines.append(f"{name:<9}{'cosim':<7}{s['mean_moves']:>9.2f}{s['var_moves']:>11.2f}"
                      f"{s['on_target_fraction']:>11.3f}{f(s['latency_s_mean'], '.2f'):>11}"
                      f"{f(s['fire_turn_within_1s_rate'], '.2f'):>9}"
                      f"{f(s['attended_error_before_deg'], '.1f'):>11}°"
                      f"{f(s['attended_error_after_deg'], '.1f'):>10}°")
         t = metrics["label_level"].get(name)
         if t:
-            lines.append(f"{'':<9}{'label':<7}{t['mean_moves']:>8.2f}{t['var_moves']:>8.2f}"
+            lines.append(f"{'':<9}{'label':<7}{t['mean_moves']:>9.2f}{t['var_moves']:>11.2f}"
                          f"{t['on_target_fraction']:>11.3f}{f(t['latency_s_mean'], '.2f'):>11}"
                          f"{f(t['fire_turn_within_1s_rate'], '.2f'):>9}")
+    lines.append(f"moves: turns of the motor order by more than "
+                 f"{metrics['facing_tolerance_deg']:.0f}°; variance: population; facing: "
+                 f"within {metrics['facing_tolerance_deg']:.0f}°; errors: localisation of the "
+                 "attended object before / after the turn to it")
     lines.append(f"real-time factor {f(metrics['realtime_factor'], '.1f')}× per run; "
-                 f"wall time {elapsed:.0f} s; facing within {metrics['facing_tolerance_deg']:.0f}°")
+                 f"wall time {elapsed:.0f} s")
     return "\n".join(lines)
