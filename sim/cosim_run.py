@@ -201,10 +201,11 @@ def _moves(result: RunResult, rest_azimuth: float) -> tuple[int, int]:
 def attended_errors(scenario: Scenario, result: RunResult) -> tuple[list, list]:
     """Localisation error of the attended object before and after the head turns to it.
 
-    For every turn (the motor order switches to a track following object o), the mean
-    |wrap(track azimuth - true azimuth of o)| over the ``ERROR_WINDOW`` frames before the
-    order, and over the ``ERROR_WINDOW`` frames after the head has arrived (within 2° of
-    the order), while that track is still the focus; radians.
+    For every turn to an object o that was out of sight (outside the field of view when
+    the order came, the case of the paper's §II-C), the mean |wrap(track azimuth - true
+    azimuth of o)| over the ``ERROR_WINDOW`` frames before the order, and over the
+    ``ERROR_WINDOW`` frames after the head has arrived (within 2° of the order), while the
+    object is still the focus; radians.
     """
     from sim.gepe import wrap_angle
 
@@ -218,7 +219,10 @@ def attended_errors(scenario: Scenario, result: RunResult) -> tuple[list, list]:
             continue
         k = next(i for i, o in enumerate(scenario.objects) if o.id == obj)
         estimate = track_azimuth.get(int(track))
-        if estimate is None:
+        heading = result.yaw[start - 1] if start > 0 else scenario.rest_azimuth
+        out_of_sight = abs(wrap_angle(heading - result.true_azimuth[start, k])) \
+            > 0.5 * scenario.field_of_view
+        if estimate is None or not out_of_sight:
             continue
         pre = slice(max(0, start - ERROR_WINDOW), start)
         err_pre = np.abs(wrap_angle(estimate[pre] - result.true_azimuth[pre, k]))
