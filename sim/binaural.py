@@ -45,6 +45,7 @@ References
 
 from __future__ import annotations
 
+import abc
 import functools
 import io
 import math
@@ -258,7 +259,7 @@ def yaw_head_pose(yaw: float, position=(0.0, 0.0, 0.0),
     return np.stack([centre + left, centre - left]), rotation
 
 
-class HeadModel:
+class HeadModel(abc.ABC):
     """How a head turns source geometry into per-ear delays and filters.
 
     A head model provides ``taps`` (FIR length), ``latency_samples`` (the constant delay it
@@ -268,9 +269,9 @@ class HeadModel:
     taps: int
     latency_samples: float
 
+    @abc.abstractmethod
     def cues(self, geometry: SourceGeometry, n_fft: int) -> tuple[np.ndarray, np.ndarray]:
         """Per-ear delays (seconds, ``(S, 2)``) and FIR spectra (``(S, 2, n_fft//2+1)``)."""
-        raise NotImplementedError
 
 
 @functools.lru_cache(maxsize=16)

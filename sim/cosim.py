@@ -41,13 +41,11 @@ from robot.vision import VisionConfig, VisualLabelExpert
 from sim.binaural import BinauralConfig, BinauralRenderer
 from sim.gepe import wrap_angle
 from sim.scenario import Scenario
-from sim.sources import make_source
+from sim.sources import SOURCE_CLASSES, make_source
 from sim.world import World
 
-#: Default source levels at 1 m, dB SPL, per sound class: conversational speech, a shout,
-#: a crackling fire, footsteps, broadband noise.
-DEFAULT_LEVELS_DB_SPL = {"talking": 62.0, "yelling": 80.0, "crackling": 66.0,
-                         "footsteps": 58.0, "noise": 60.0}
+#: Default source levels at 1 m, dB SPL: each sound class's typical level.
+DEFAULT_LEVELS_DB_SPL = {kind: cls.typical_level_db_spl for kind, cls in SOURCE_CLASSES.items()}
 #: Where an absent object's (silent) source is parked for the renderer, m, from the head.
 _PARKED_OFFSET = np.array([3.0, 0.0, 0.0])
 
@@ -97,7 +95,7 @@ class CosimConfig:
     error_rate: float | None = None
     fs: float = 16000.0
     snr_db: float = 20.0
-    snr_reference_db_spl: float = 62.0
+    snr_reference_db_spl: float = SOURCE_CLASSES["talking"].typical_level_db_spl
     camera_every: int = 1
     n_slots: int = 8
     levels_db_spl: dict = field(default_factory=lambda: dict(DEFAULT_LEVELS_DB_SPL))
@@ -187,7 +185,7 @@ class SoundScene:
             for label, rng_seq in zip(classes, rngs):
                 kind = self.audio.labels[label]
                 level = levels_db_spl.get(kind, levels_db_spl.get("noise", 60.0))
-                sources[label] = make_source(kind if kind in DEFAULT_LEVELS_DB_SPL else "noise",
+                sources[label] = make_source(kind if kind in SOURCE_CLASSES else "noise",
                                              fs, level, np.random.default_rng(rng_seq))
             self._sources.append(sources)
 

@@ -32,6 +32,7 @@ References
 
 from __future__ import annotations
 
+import abc
 import functools
 from typing import ClassVar
 
@@ -99,7 +100,7 @@ def _resonator_sos(frequency_hz: np.ndarray, bandwidth_hz: np.ndarray, fs: float
     return np.stack([b0, zeros, zeros, np.ones_like(r), a1, a2], axis=-1)
 
 
-class SoundSource:
+class SoundSource(abc.ABC):
     """A sound source of one audio class: pressure at 1 m, pascals, frame after frame.
 
     Parameters
@@ -135,9 +136,9 @@ class SoundSource:
     def _setup(self) -> None:
         """Initialise the class's state (filter states, schedules)."""
 
+    @abc.abstractmethod
     def _segment(self) -> np.ndarray:
         """The next segment of the unit-level signal, shape ``(m,)``, ``m >= 1``."""
-        raise NotImplementedError
 
     def _unit(self, n_samples: int) -> np.ndarray:
         parts = [self._buffer]
