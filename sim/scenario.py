@@ -27,9 +27,9 @@ what is wrong.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import yaml
@@ -130,7 +130,6 @@ class Scenario:
     objects: tuple[ObjectSpec, ...]
     ideal_focus: np.ndarray
     world: Any = None
-    extra: Mapping[str, Any] = field(default_factory=dict)
 
     @property
     def n_objects(self) -> int:
@@ -171,9 +170,9 @@ class Scenario:
         """The same scenario with every error rate (all objects, modalities, labels) = rate."""
         check_rate(rate, self.source, "error rate")
         objects = tuple(
-            _replace(o, error_rates=np.full_like(o.error_rates, rate)) for o in self.objects
+            replace(o, error_rates=np.full_like(o.error_rates, rate)) for o in self.objects
         )
-        return _replace(self, objects=objects)
+        return replace(self, objects=objects)
 
 
 def count_moves(focus: np.ndarray) -> np.ndarray | int:
@@ -190,11 +189,6 @@ def count_moves(focus: np.ndarray) -> np.ndarray | int:
     changes = np.count_nonzero(np.diff(focus, axis=-1, prepend=start), axis=-1)
     return int(changes) if np.ndim(changes) == 0 else changes
 
-
-def _replace(obj, **changes):
-    from dataclasses import replace
-
-    return replace(obj, **changes)
 
 
 def check_rate(value: Any, source: str, where: str) -> float:
