@@ -115,9 +115,12 @@ class LabelGenerator:
             wrong &= true != 0
         # p(label = true) = 1 - ε  (Eq. 11); a wrong label is uniform over the others:
         # u / ε is uniform on [0, 1) given u < ε, so it picks one of the |L| - 1 others.
-        scaled = np.divide(uniform, rate, out=np.zeros_like(uniform), where=wrong)
-        pick = np.minimum((scaled * (sizes - 1)).astype(np.int8), sizes - 2)  # floor
-        labels = (true + wrong * (pick + 1)) % sizes
+        # (ε = 0 draws are never wrong; dividing them by 1 keeps the arithmetic finite.)
+        scaled = uniform / np.where(rate > 0, rate, np.float32(1.0))
+        scaled *= (sizes - 1).astype(np.float32)
+        pick = np.minimum(scaled.astype(np.int8), sizes - 2)  # floor, as u / ε < 1
+        labels = true + wrong * (pick + 1)
+        labels -= sizes * (labels >= sizes)  # (true + offset) mod |L|, offset in [1, |L| - 1]
         return labels * self._present[..., None]
 
     def visible(self, head_yaw: np.ndarray) -> np.ndarray:
