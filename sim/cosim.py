@@ -168,7 +168,7 @@ class SoundScene:
     fs : float
         Sampling rate, Hz.
     levels_db_spl : dict
-        Level at 1 m per class, dB SPL.
+        Level at 1 m per class, dB SPL, for objects whose body does not set it.
     seeds : sequence of np.random.SeedSequence
         One per object.
     """
@@ -178,13 +178,14 @@ class SoundScene:
         self.audio = scenario.modalities[names.index("audio") if "audio" in names else 0]
         self._tracks = [o.labels[names.index(self.audio.name)] for o in scenario.objects]
         self._sources = []
-        for track, seq in zip(self._tracks, seeds):
+        for obj, track, seq in zip(scenario.objects, self._tracks, seeds):
             classes = sorted({int(k) for k in np.unique(track)} - {0})
             rngs = seq.spawn(len(classes))
+            own = dict(obj.body.levels_db_spl) if obj.body is not None else {}
             sources = {}
             for label, rng_seq in zip(classes, rngs):
                 kind = self.audio.labels[label]
-                level = levels_db_spl.get(kind, levels_db_spl.get("noise", 60.0))
+                level = own.get(kind, levels_db_spl.get(kind, levels_db_spl["noise"]))
                 sources[label] = make_source(kind if kind in SOURCE_CLASSES else "noise",
                                              fs, level, np.random.default_rng(rng_seq))
             self._sources.append(sources)

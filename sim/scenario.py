@@ -465,6 +465,14 @@ def _parse_object(r: _Reader, raw: Any, where: str, n_frames: int, modalities,
     body = scene.parse_body(raw.get("body"), r, f"{where}.body", azimuth=azimuth,
                             present=(start, end), frame_s=frame_s, world=world,
                             default_kind=scene.kind_from_labels(modalities, tracks), index=index)
+    if body is not None and body.levels_db_spl:
+        names = {m.name: m for m in modalities}
+        audio = names.get("audio", modalities[0])
+        for label, _ in body.levels_db_spl:
+            if label not in audio.labels[1:]:
+                r.fail(f"{where}.body.levels_db_spl.{label}",
+                       f"not a label of the {audio.name!r} modality; known: "
+                       f"{', '.join(audio.labels[1:])}")
     return ObjectSpec(id=obj_id, name=name, azimuth=azimuth, present=(start, end),
                       labels=tuple(tracks), error_rates=rates, body=body)
 

@@ -39,6 +39,8 @@ File format (lengths in metres, angles in degrees, colours as ``[r, g, b]`` in [
             rgb: [0.16, 0.38, 0.74]   # required here: clothing / flame / prop colour
             skin_rgb: [0.87, 0.69, 0.56]   # person only, optional
             trousers_rgb: [0.2, 0.22, 0.3] # person only, optional
+          levels_db_spl:         # optional: sound level at 1 m per audio label, dB SPL;
+            yelling: 85          # unlisted labels sound at their class's typical level
           motion:
             speed_m_s: 1.2       # > 0
             start_frame: 1200    # default: the object's first present frame
@@ -81,7 +83,7 @@ _WORLD_FIELDS = {"robot_x_m", "robot_y_m", "default_distance_m", "floor_rgb",
                  "room_size_m", "wall_rgb", "physics_substeps", "camera"}
 _CAMERA_FIELDS = {"width_px", "height_px", "horizontal_fov_deg", "every_n_frames"}
 _BODY_FIELDS = {"kind", "distance_m", "x_m", "y_m", "height_m", "radius_m", "appearance",
-                "motion"}
+                "motion", "levels_db_spl"}
 _APPEARANCE_FIELDS = {"rgb", "skin_rgb", "trousers_rgb"}
 _MOTION_FIELDS = {"speed_m_s", "start_frame", "waypoints"}
 
@@ -184,6 +186,9 @@ class BodySpec:
         Footprint radius, m (used for overlap checks and the map).
     appearance : Appearance
     motion : Motion or None
+    levels_db_spl : tuple of (str, float)
+        Sound level at 1 m, dB SPL, per audio label (sound class) the object emits; a class
+        not listed sounds at its typical level (``sim.sources``).
         ``None`` for a body that stays where it is.
     """
 
@@ -193,6 +198,7 @@ class BodySpec:
     radius: float
     appearance: Appearance
     motion: Motion | None = None
+    levels_db_spl: tuple[tuple[str, float], ...] = ()
 
     def __post_init__(self):
         if self.kind not in BODY_KINDS:
@@ -341,8 +347,13 @@ def parse_body(raw: dict | None, reader, where: str, *, azimuth: float,
         motion, waypoint_fields = _motion(reader, raw["motion"], f"{where}.motion", position,
                                           present, frame_s, world)
         fields += waypoint_fields
+    levels = raw.get("levels_db_spl") or {}
+    reader.mapping(levels, f"{where}.levels_db_spl", set(map(str, levels)))
+    levels_db_spl = tuple(
+        (str(name), reader.number(value, f"{where}.levels_db_spl.{name}", low=0.0, high=140.0))
+        for name, value in levels.items())
     body = BodySpec(kind=kind, position=position, height=height, radius=radius,
-                    appearance=appearance, motion=motion)
+                    appearance=appearance, motion=motion, levels_db_spl=levels_db_spl)
     _check_clear_of_robot(reader, body, fields, world)
     return body
 

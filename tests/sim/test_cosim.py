@@ -163,3 +163,25 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path, short_file, ca
     m1 = json.loads((tmp_path / "one" / "metrics.json").read_text())["strategies"]["dynamic"]
     m2 = json.loads((tmp_path / "two" / "metrics.json").read_text())["strategies"]["dynamic"]
     assert m1["mean_moves"] == m2["mean_moves"] and m1["on_target_fraction"] == m2["on_target_fraction"]
+
+
+def test_a_body_sets_its_own_sound_level_and_a_bad_one_is_named(tmp_path):
+    from sim.cosim import SoundScene
+    from sim.errors import InputError
+    from sim.sources import SOURCE_CLASSES
+
+    raw = yaml.safe_load(yaml.safe_dump(SHORT))
+    raw["objects"][0]["body"] = {"levels_db_spl": {"talking": 75}}
+    scenario = parse_scenario(raw, "short.yaml")
+    sounds = SoundScene(scenario, 16000.0, {k: c.typical_level_db_spl for k, c in SOURCE_CLASSES.items()},
+                        np.random.SeedSequence(0).spawn(2))
+    # Long-term level: 75 dB SPL is 15 dB above the typical 60 dB of the second talker.
+    frames = [sounds.next_frame(n, 320)[0] for n in range(60, 60 + 500)]
+    rms = np.sqrt(np.mean(np.concatenate(frames, axis=1) ** 2, axis=1))
+    assert 20 * np.log10(rms[0] / rms[1]) == pytest.approx(15.0, abs=3.0)
+    raw["objects"][0]["body"] = {"levels_db_spl": {"singing": 75}}
+    with pytest.raises(InputError, match=r"objects\[0\]\.body\.levels_db_spl\.singing: not a label"):
+        parse_scenario(raw, "short.yaml")
+    raw["objects"][0]["body"] = {"levels_db_spl": {"talking": 400}}
+    with pytest.raises(InputError, match=r"objects\[0\]\.body\.levels_db_spl\.talking: must be <= 140"):
+        parse_scenario(raw, "short.yaml")
