@@ -246,7 +246,7 @@ class DynamicWeighting:
             raise ValueError(f"slots must have shape {(self.n_runs, self.n_objects)}, "
                              f"got {mask.T.shape}")
         if self.config.count != "observations" and mask.any():
-            self._add_memory(self._category_histogram(mask & self._counted_mask()))
+            self._accumulate(self._memory, self._category_histogram(mask & self._counted_mask()), np.add)
             self._has_memory = True
         self._member[mask] = False
         self._category[mask] = -1
@@ -287,19 +287,19 @@ class DynamicWeighting:
         # Eq. (5): |c| and N_i over the current environment.
         counted = self._counted_mask()
         if cfg.count == "observations":
-            self._add_memory(self._category_histogram(update))
-            counts = self._memory_now()
+            self._accumulate(self._memory, self._category_histogram(update), np.add)
+            counts = self._now(self._memory)
         else:
             counts = self._category_histogram(counted)
             if self._has_memory:
-                counts = counts + self._memory_now()
+                counts = counts + self._now(self._memory)
         if cfg.pool_similar and self._has_memory:
             counts = counts + self._pooled(counts)
         total = counts.sum(axis=0)
         held = counts > 0
         if cfg.category_set == "accumulated":
-            self._mark_seen(held)
-            held = self._seen_now()
+            self._accumulate(self._seen, held, np.logical_or)
+            held = self._now(self._seen)
         n_categories = held.sum(axis=0)
 
         # Eq. (7)-(8): p(c) < K with K = 1/|C|, i.e. |c| |C| < N (exact, in counts).
@@ -411,28 +411,20 @@ class DynamicWeighting:
         votes += vote[:, :, None] == np.arange(L)[:, None]
         return np.where(sensed, np.argmax(votes, axis=2), 0)
 
-    def _memory_now(self) -> np.ndarray:
-        """Counts the current environment carries, ``(C, B)``."""
+    def _now(self, table: np.ndarray) -> np.ndarray:
+        """The current environment's row of an ``(E, C, B)`` table, ``(C, B)`` (a view
+        when there is one environment)."""
         if self.n_environments == 1:
-            return self._memory[0]
-        return self._memory[self.environment, :, self._runs].T
+            return table[0]
+        return table[self.environment, :, self._runs].T
 
-    def _add_memory(self, counts: np.ndarray) -> None:
+    def _accumulate(self, table: np.ndarray, values: np.ndarray, op) -> None:
+        """``table[current] = op(table[current], values)`` for ``(C, B)`` values."""
         if self.n_environments == 1:
-            self._memory[0] += counts
+            op(table[0], values, out=table[0])
         else:
-            self._memory[self.environment, :, self._runs] += counts.T
-
-    def _seen_now(self) -> np.ndarray:
-        if self.n_environments == 1:
-            return self._seen[0]
-        return self._seen[self.environment, :, self._runs].T
-
-    def _mark_seen(self, held: np.ndarray) -> None:
-        if self.n_environments == 1:
-            self._seen[0] |= held
-        else:
-            self._seen[self.environment, :, self._runs] |= held.T
+            rows = (self.environment, slice(None), self._runs)
+            table[rows] = op(table[rows], values.T)
 
     def _category_histogram(self, mask: np.ndarray) -> np.ndarray:
         """Number of masked objects in each category, ``(C, B)`` int."""
