@@ -52,15 +52,12 @@ from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
 
 from robot import binaural_model as bm
+from robot.checks import is_number as _is_number
 
 #: Reference sound pressure for dB SPL, pascals.
 _P_REF_PA = 20e-6
 #: Lateral angle beyond which an ILD of the other side contradicts the ITD, radians.
 _CONTRADICTION_RAD = float(np.deg2rad(30.0))
-
-
-def _is_number(value) -> bool:
-    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
 
 
 def _check_range(name: str, value, low: float, high: float) -> None:

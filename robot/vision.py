@@ -73,6 +73,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from robot.camera import CameraIntrinsics
+from robot.checks import is_number
 from robot.label_errors import LabelFrame, check_error_rate, check_label_set, corrupt
 
 #: Class names the detector gives.
@@ -84,8 +85,8 @@ _BACKGROUND, _WARM = 0, 1
 
 
 def _is_number(value) -> bool:
-    return not isinstance(value, (bool, np.bool_)) and isinstance(
-        value, (int, float, np.integer, np.floating)) and math.isfinite(value)
+    """A finite real number, not a bool."""
+    return is_number(value) and math.isfinite(value)
 
 
 def _check(name: str, value, low: float, high: float) -> None:

@@ -57,12 +57,9 @@ import numpy as np
 from scipy.io import wavfile
 
 from robot import binaural_model as bm
+from robot.checks import is_number as _is_number
 from sim.outputs import atomic_write_bytes
 from sim.sources import check_sampling_rate, db_spl_to_pa
-
-
-def _is_number(value) -> bool:
-    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
 
 
 @dataclass(frozen=True)

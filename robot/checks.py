@@ -1,0 +1,11 @@
+"""Small validation helpers shared by the robot's configurations (and by :mod:`sim`)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def is_number(value) -> bool:
+    """Whether ``value`` is a real number (int or float, numpy's included), not a bool."""
+    return not isinstance(value, (bool, np.bool_)) and isinstance(
+        value, (int, float, np.integer, np.floating))
