@@ -291,21 +291,16 @@ def label_level_twin(scenario: Scenario, strategies, seed: int, runs: int, model
     label = simulate(scenario, strategies, run_seeds(seed, runs), config=model)
     for name, run in label.items():
         true_azimuth = np.broadcast_to(scenario.azimuths, (scenario.n_frames, scenario.n_objects))
-        per_run = []
+        results = []
         for r in range(runs):
             focus = run.focus[r].astype(np.int64)
-            result = RunResult(name, r, run.yaw[r].astype(float), run.yaw[r].astype(float),
-                               focus, focus, np.zeros(scenario.n_frames, np.int64),
-                               np.zeros(scenario.n_frames, bool), true_azimuth,
-                               np.full(scenario.n_frames, np.nan), "", {}, 1.0)
-            per_run.append(run_metrics(scenario, result))
-        latency = np.array([x for m in per_run for x in m["latency_s"]], dtype=float)
-        moves = np.array([m["moves"] for m in per_run], dtype=float)
-        fire = [x for m in per_run for x in m["fire_turns"]]
-        twin[name] = {"mean_moves": float(moves.mean()), "var_moves": float(moves.var()),
-                      "on_target_fraction": float(np.mean([m["on_target_fraction"] for m in per_run])),
-                      "latency_s_mean": float(np.nanmean(latency)) if np.isfinite(latency).any() else None,
-                      "fire_turn_within_1s_rate": float(np.mean(fire)) if fire else None}
+            results.append(RunResult(name, r, run.yaw[r].astype(float), run.yaw[r].astype(float),
+                                     focus, focus, np.zeros(scenario.n_frames, np.int64),
+                                     np.zeros(scenario.n_frames, bool), true_azimuth,
+                                     np.full(scenario.n_frames, np.nan), "", {}, 1.0))
+        stats = summarise_runs(scenario, results)
+        twin[name] = {key: stats[key] for key in ("mean_moves", "var_moves", "on_target_fraction",
+                                                  "latency_s_mean", "fire_turn_within_1s_rate")}
     return twin
 
 
