@@ -393,7 +393,8 @@ class DynamicWeighting:
         W = self.config.window_frames
         L = self._votes.shape[2] - 1
         slot = self.frame % W
-        vote = np.where(present[:, None] & sensed, labels, L)   # L: no vote this frame
+        # int64: label arrays may be narrow (int8) and the flat index below is not
+        vote = np.where(present[:, None] & sensed, labels, L).astype(np.int64, copy=False)
         flat = self._votes.reshape(-1)
         flat[(self._vote_index + self._ring[slot] * self.n_runs).ravel()] -= 1
         flat[(self._vote_index + vote * self.n_runs).ravel()] += 1

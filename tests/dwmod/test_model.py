@@ -189,6 +189,19 @@ def test_window_labelling_filters_single_frame_errors():
     assert any(o.triggered[0] for o in run_frames(frame, [normal] * 5 + [glitch]))
 
 
+def test_window_labelling_takes_narrow_label_arrays_with_many_runs():
+    # GEPE hands int8 labels; the vote index must not be computed in int8
+    config = ModelConfig(labelling="window", window_frames=4)
+    n_runs = 300
+    model = DynamicWeighting(LABELS, 2, n_runs, config=config)
+    labels = np.broadcast_to(np.array([TALK, PERSON], dtype=np.int8), (n_runs, 2, 2)).copy()
+    frame = Observations(azimuth=np.zeros((n_runs, 2)), labels=labels,
+                         present=np.ones((n_runs, 2), bool), active=np.ones((n_runs, 2), bool))
+    for _ in range(6):
+        out = model.step(frame)
+    assert (out.weights == out.weights[0]).all()
+
+
 def test_window_restarts_when_the_expert_loses_its_input():
     config = ModelConfig(labelling="window", window_frames=9)
     model = DynamicWeighting(LABELS, 1, config=config)
