@@ -1,8 +1,12 @@
 """The model's options: every choice the paper leaves open is a named field here.
 
-Each default is the reading closest to the paper's text; the docstring of each field says
-why, and what the authors' later public code (the Head Turning Modulation model, HTM)
-chose instead.
+Each default is the reading closest to the paper's text, with one exception: labels are
+voted over a short window (``labelling``) before they make a category, because with the
+paper's 40 % per-frame errors the literal per-frame reading almost never lets a weight
+reach the motor threshold in time (the fire is faced within 1 s in 1 % of runs), while the
+paper's Fig. 5 shows the dynamic strategy following the ideal schedule. The docstring of
+each field says why, and what the authors' later public code (the Head Turning
+Modulation model, HTM) chose instead.
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ _CHOICES = {
     "comparison": ("strict", "inclusive"),
     "time_index": ("congruence", "category"),
     "idle": ("hold", "rest"),
-    "labelling": ("frame", "window"),
+    "labelling": ("window", "frame"),
     "members": ("environment", "present"),
     "selection": ("max_weight", "newest"),
     "unperceived": ("keep", "category"),
@@ -63,26 +67,39 @@ class ModelConfig:
         Motor order when no object crosses the threshold. ``"hold"`` (default): Eq. (10),
         θ_m[n] = θ_m[n-1]. ``"rest"``: return to the rest azimuth, as HTM does and as the
         "resting state 0" of the paper's Fig. 5 suggests.
-    labelling : {"frame", "window"}
-        How noisy per-frame labels become an object's category. ``"frame"`` (default): the
-        category is the frame's labels (a_j, v_j), as the generator of §IV-A gives them.
-        ``"window"``: per modality, the most frequent label over the last
-        ``window_frames`` frames the object was present (HTM averages classifier outputs
-        over 10 frames).
+    labelling : {"window", "frame"}
+        How noisy per-frame labels become an object's category. ``"window"`` (default):
+        per modality, the most frequent label over the last ``window_frames`` frames the
+        object was present (HTM likewise averages classifier outputs over 10 frames).
+        ``"frame"``: the category is the frame's labels (a_j, v_j) as the generator of
+        §IV-A gives them, the literal reading. At ε = 40 % both labels of an object are
+        right on only 36 % of frames, so with three or four objects some category changes
+        on nearly every frame, congruence flickers, n restarts and Eq. (9) seldom reaches
+        0.98: on the bundled scenario the fire is faced 2.6 s after ignition on average
+        (``dwmod reproduce --set labelling=frame``), not the ~100 ms of §III-B.2.
     window_frames : int
-        Window length for ``labelling="window"``, frames, >= 1.
+        Window length for ``labelling="window"``, frames, >= 1. Default 20 (400 ms): at
+        ε = 40 % with four labels (∅ included) a wrong label wins a 10-frame vote on 4 %
+        of frames and a 20-frame vote on 0.6 %; each such flip can restart an object's n.
+        The cost is latency on a true change of label (about ``window_frames / 2``
+        frames); a new object's first frames vote alone, so its first decision still
+        comes on its 5th frame.
     members : {"environment", "present"}
         Which objects are counted in Eq. (5). ``"environment"`` (default): every object
         detected in the environment so far, with the last category it had (Eq. 2: the
         environment is the set of its detected objects). ``"present"``: only objects
         present on this frame.
-    selection : {"newest", "max_weight"}
+    selection : {"max_weight", "newest"}
         Which object takes the focus when several weights exceed the threshold.
-        ``"newest"`` (default): the one whose incongruence began last (smallest n), as one
-        HTM version does; §IV-B reports the robot focused on o1 when it starts yelling
-        while the fire o3 is still incongruent, which the older object's larger weight
-        would forbid. ``"max_weight"``: Algorithm 1's max_j w(o_j), ties to the smallest
-        n. Ties keep the current focus in both.
+        ``"max_weight"`` (default): Algorithm 1's max_j w(o_j), ties to the smallest n.
+        Eq. (9) reaches exactly 1 in double precision from n = 21 (0.42 s), so among
+        objects incongruent for longer than that the newest wins: §IV-B's robot turns to
+        o1 when it starts yelling although the fire o3 is still incongruent. An object
+        whose incongruence has just (re)started has the smaller weight and cannot take
+        the focus from a settled one for those 0.42 s, which keeps a brief category flip
+        from turning the head. ``"newest"``: the one whose incongruence began last
+        (smallest n) at once, as one HTM version does. Ties keep the current focus in
+        both.
     unperceived : {"keep", "category"}
         A frame on which every expert reports ∅ for a present object (silent and out of
         view, or an error to ∅ while unseen). ``"keep"`` (default): it carries no
@@ -104,10 +121,10 @@ class ModelConfig:
     comparison: str = "strict"
     time_index: str = "congruence"
     idle: str = "hold"
-    labelling: str = "frame"
-    window_frames: int = 10
+    labelling: str = "window"
+    window_frames: int = 20
     members: str = "environment"
-    selection: str = "newest"
+    selection: str = "max_weight"
     unperceived: str = "keep"
     alone_incongruent: bool = True
     threshold: float = 0.98

@@ -163,11 +163,12 @@ class DynamicWeighting:
             L = int(self._sizes.max())
             W = self.config.window_frames
             # Ring of the last W frames' votes; L marks "no vote on that frame".
-            self._ring = np.full((W, J, M, B), L, dtype=np.int64)
-            self._votes = np.zeros((J, M, L + 1, B), dtype=np.int64)
+            # Narrow integers when the vote keys fit (see _window_labels): less to move.
+            self._vote_dtype = np.int16 if (2 * W + 2) * (L + 1) < 2 ** 15 else np.int64
+            self._ring = np.full((W, J, M, B), L, dtype=self._vote_dtype)
+            self._votes = np.zeros((J, M, L + 1, B), dtype=self._vote_dtype)
             self._votes[:, :, L] = W
-            self._vote_index = ((np.arange(J)[:, None, None] * M + np.arange(M)[:, None])
-                                * (L + 1)) * B + np.arange(B)
+            self._blank = np.ones((J, M, B), dtype=bool)   # windows holding no vote
 
     # Batch-first views of the state, for users and tests.
     @property
@@ -227,6 +228,7 @@ class DynamicWeighting:
             self._ring[..., rows] = L
             self._votes[..., rows] = 0
             self._votes[:, :, L, rows] = self.config.window_frames
+            self._blank[..., rows] = True
 
     def retire(self, slots: np.ndarray) -> None:
         """Free object slots for new objects, keeping what their objects taught.
@@ -262,6 +264,7 @@ class DynamicWeighting:
             self._ring[:, j, :, b] = L
             self._votes[j, :, :, b] = 0
             self._votes[j, :, L, b] = self.config.window_frames
+            self._blank[j, :, b] = True
 
     # ------------------------------------------------------------------ one frame
     def step(self, obs: Observations) -> MotorOrder:
@@ -393,24 +396,32 @@ class DynamicWeighting:
         W = self.config.window_frames
         L = self._votes.shape[2] - 1
         slot = self.frame % W
-        # int64: label arrays may be narrow (int8) and the flat index below is not
-        vote = np.where(present[:, None] & sensed, labels, L).astype(np.int64, copy=False)
-        flat = self._votes.reshape(-1)
-        flat[(self._vote_index + self._ring[slot] * self.n_runs).ravel()] -= 1
-        flat[(self._vote_index + vote * self.n_runs).ravel()] += 1
+        vote = np.where(present[:, None] & sensed, labels, L).astype(self._vote_dtype, copy=False)
+        labels_axis = np.arange(L + 1, dtype=self._vote_dtype)[:, None]
+        this_frame = vote[:, :, None] == labels_axis                # (J, M, L + 1, B)
+        self._votes += this_frame
+        self._votes -= self._ring[slot][:, :, None] == labels_axis
         self._ring[slot] = vote
         # An expert with no input (out of view, silence) reports ∅ at once and its
         # window starts afresh when the input comes back.
-        forget = present[:, None] & ~sensed                       # (J, M, B)
+        # (Once emptied, a window stays empty while the expert is without input.)
+        self._blank &= vote == L
+        forget = present[:, None] & ~sensed & ~self._blank      # (J, M, B)
         if forget.any():
-            j, m, b = np.nonzero(forget)
-            self._ring[:, j, m, b] = L
-            self._votes[j, m, :, b] = 0
-            self._votes[j, m, L, b] = W
-        # Majority over the window; a tie goes to this frame's label.
-        votes = self._votes[:, :, :L] * 2
-        votes += vote[:, :, None] == np.arange(L)[:, None]
-        return np.where(sensed, np.argmax(votes, axis=2), 0)
+            self._ring[:, forget] = L
+            for label in range(L):
+                self._votes[:, :, label][forget] = 0
+            self._votes[:, :, L][forget] = W
+            self._blank |= forget
+        # Majority over the window; a tie goes to this frame's label, then to the lower
+        # label: the largest key (2 votes + this frame) * L + (L - 1 - label) wins (a max
+        # over the label axis is several times faster than an argmax over it).
+        key = self._votes[:, :, :L] * 2
+        key += this_frame[:, :, :L]
+        key *= L
+        key += (L - 1 - labels_axis[:L])
+        winner = (L - 1) - key.max(axis=2) % L
+        return np.where(sensed, winner, 0)
 
     def _now(self, table: np.ndarray) -> np.ndarray:
         """The current environment's row of an ``(E, C, B)`` table, ``(C, B)`` (a view

@@ -17,6 +17,12 @@ TALK, CRACKLE, YELL = 1, 2, 3
 PERSON, FIRE = 1, 2
 
 
+def frame_labels(**options) -> ModelConfig:
+    """The literal per-frame reading (each frame's labels are the category), which the
+    equation-level tests below pin, with ``options``."""
+    return ModelConfig(labelling="frame", **options)
+
+
 def obs(labels, azimuth=None, present=None, active=None):
     """Observations for one run from a list of per-object label tuples."""
     labels = np.asarray(labels, dtype=np.int64)[None]
@@ -139,8 +145,8 @@ def test_time_index_restarts_on_category_change_only_with_that_option():
     # The fire's audio label flickers crackling -> yelling: both categories are unique,
     # so it stays incongruent; only time_index="category" restarts n.
     frames = [obs([(TALK, 0), (TALK, 0), (a, 0)]) for a in (CRACKLE, CRACKLE, YELL, CRACKLE)]
-    by_congruence = DynamicWeighting(LABELS, 3, config=ModelConfig(time_index="congruence"))
-    by_category = DynamicWeighting(LABELS, 3, config=ModelConfig(time_index="category"))
+    by_congruence = DynamicWeighting(LABELS, 3, config=frame_labels(time_index="congruence"))
+    by_category = DynamicWeighting(LABELS, 3, config=frame_labels(time_index="category"))
     run_frames(by_congruence, frames)
     run_frames(by_category, frames)
     assert by_congruence.n[0, 2] == 4
@@ -149,16 +155,17 @@ def test_time_index_restarts_on_category_change_only_with_that_option():
 
 def test_newest_selection_prefers_the_latest_incongruent_object():
     # The fire (slot 2) has been incongruent for long; a yell (slot 0) starts: once its
-    # weight crosses the threshold it takes the focus under "newest", not "max_weight".
+    # weight crosses the threshold it takes the focus under "newest"; under "max_weight"
+    # only when its weight reaches the fire's, exactly 1 in double precision from n = 21.
     def play(selection):
-        model = DynamicWeighting(LABELS, 4, config=ModelConfig(selection=selection))
+        model = DynamicWeighting(LABELS, 4, config=frame_labels(selection=selection))
         calm = obs([(TALK, 0), (TALK, 0), (CRACKLE, 0), (TALK, 0)], azimuth=[1, 2, 3, 4])
         yell = obs([(YELL, 0), (TALK, 0), (CRACKLE, 0), (TALK, 0)], azimuth=[1, 2, 3, 4])
         run_frames(model, [calm] * 30)
-        return [o.focus[0] for o in run_frames(model, [yell] * 8)]
+        return [o.focus[0] for o in run_frames(model, [yell] * 30)]
 
-    assert play("newest")[4:] == [0, 0, 0, 0]
-    assert play("max_weight") == [2] * 8
+    assert play("newest")[4:] == [0] * 26
+    assert play("max_weight") == [2] * 20 + [0] * 10
 
 
 def test_reflex_turns_to_each_sound_onset():
@@ -185,7 +192,7 @@ def test_window_labelling_filters_single_frame_errors():
     glitch = obs([(TALK, 0), (TALK, 0), (YELL, 0)])
     outs = run_frames(model, [normal] * 5 + [glitch] + [normal] * 3)
     assert not any(o.triggered[0] for o in outs)
-    frame = DynamicWeighting(LABELS, 3, strategy="binary", config=ModelConfig(count="objects"))
+    frame = DynamicWeighting(LABELS, 3, strategy="binary", config=frame_labels())
     assert any(o.triggered[0] for o in run_frames(frame, [normal] * 5 + [glitch]))
 
 
@@ -324,11 +331,11 @@ def test_a_frame_with_no_label_at_all_keeps_the_category_by_default():
     # information by default; read as a category, it makes the silent one unique.
     talk = obs([(TALK, 0), (TALK, 0), (TALK, 0)])
     silent = obs([(TALK, 0), (TALK, 0), (0, 0)])
-    keep = DynamicWeighting(LABELS, 3)
+    keep = DynamicWeighting(LABELS, 3, config=frame_labels())
     run_frames(keep, [talk] * 3)
     assert not keep.step(silent).incongruent.any()
     assert keep.category[0, 2] == CategorySpace(LABELS).encode(np.array([TALK, 0]))
-    literal = DynamicWeighting(LABELS, 3, config=ModelConfig(unperceived="category"))
+    literal = DynamicWeighting(LABELS, 3, config=frame_labels(unperceived="category"))
     run_frames(literal, [talk] * 3)
     assert literal.step(silent).incongruent[0, 2]
 

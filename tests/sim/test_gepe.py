@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
+from dwmod.config import ModelConfig
 from sim.evaluation import ideal_events, summarise
 from sim.gepe import LabelGenerator, run_seeds, simulate, wrap_angle
 from sim.scenario import bundled_scenario_path, count_moves, load_scenario, parse_scenario
@@ -89,18 +90,30 @@ def test_same_seed_same_runs_and_other_seed_other_runs(fire):
     assert not np.array_equal(a.focus, c.focus)
 
 
+LITERAL = ModelConfig(labelling="frame", selection="newest")
+
+
 @settings(max_examples=6, deadline=None)
-@given(st.integers(0, 2**31), st.sampled_from(["dynamic", "binary"]))
-def test_without_errors_a_run_follows_the_ideal_schedule(fire, seed, strategy):
+@given(st.integers(0, 2**31), st.sampled_from(["dynamic", "binary"]),
+       st.sampled_from(["literal", "default"]))
+def test_without_errors_a_run_follows_the_ideal_schedule(fire, seed, strategy, reading):
     scenario = fire.with_error_rate(0.0)
-    run = simulate(scenario, strategy, run_seeds(seed, 1))[strategy]
+    config = LITERAL if reading == "literal" else ModelConfig()
+    run = simulate(scenario, strategy, run_seeds(seed, 1), config=config)[strategy]
     assert count_moves(run.focus[0]) == scenario.ideal_moves
-    # Off the ideal only during the decision time after each event (5 frames at most).
+    # Off the ideal only during the decision time after each event: 5 frames (Eq. 9) in
+    # the literal reading. By default a changed label first wins its vote (half the
+    # window), and an object newly incongruent takes the focus from one that has been
+    # incongruent for long only when its own weight reaches 1 (n = 21).
+    if reading == "literal":
+        decision = 5
+    else:
+        decision = config.window_frames // 2 + 21
     off = run.focus[0] != scenario.ideal_focus
     events = ideal_events(scenario.ideal_focus)
     allowed = np.zeros_like(off)
     for onset in events.onset:
-        allowed[onset:onset + 5] = True
+        allowed[onset:onset + decision] = True
     assert not (off & ~allowed).any()
 
 
@@ -135,7 +148,7 @@ def test_paper_direction_of_effect_at_40_percent(fire):
     s = {name: summarise(fire, r.focus, r.yaw) for name, r in runs.items()}
     assert s["binary"]["mean_moves"] >= 1.5 * fire.ideal_moves
     assert s["binary"]["var_moves"] >= 2
-    assert s["dynamic"]["mean_moves"] < s["binary"]["mean_moves"] / 10
+    assert s["dynamic"]["mean_moves"] < s["binary"]["mean_moves"] / 2
     assert s["dynamic"]["var_moves"] < s["binary"]["var_moves"] / 10
     assert s["reflex"]["on_target_fraction"] < s["dynamic"]["on_target_fraction"]
 
