@@ -363,12 +363,13 @@ class CoSimulation:
         track_sounding = np.array([k >= 0 and bool(sounding[k]) for k in followed], dtype=bool)
         audio = self.audio_expert.label(source_class, track_sounding, self._audio_rng)
         # 5. eyes: render every camera_every frames; labels per track from the image.
-        visual = self._visual_labels(tracks, azimuths, n)
+        visual, visual_sensed = self._visual_labels(tracks, azimuths, n)
         # 6. objects: a model slot per track.
         slots, freed = self.slots.assign([t.id for t in tracks], azimuths, n)
         if freed.any():
             self.model.retire(freed[None])
-        observations = self._observations(tracks, slots, audio.labels, audio.sensed, visual)
+        observations = self._observations(tracks, slots, (audio.labels, audio.sensed),
+                                          (visual, visual_sensed))
         # 7. model: the motor order.
         order = self.model.step(observations)
         # 8. joints: the order becomes the neck yaw target, under the velocity limit.
@@ -409,11 +410,11 @@ class CoSimulation:
         followed[close] = candidates[best[close]]
         return followed
 
-    def _visual_labels(self, tracks, azimuths: np.ndarray, n: int) -> np.ndarray:
-        """Visual label per track: from a new image every ``camera_every`` frames, else the
-        track's label from the last image."""
+    def _visual_labels(self, tracks, azimuths: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Visual label per track, and whether the camera saw anything for it: from a new
+        image every ``camera_every`` frames, else the track's from the last image."""
         if self.visual_expert is None:
-            return np.zeros(len(tracks), dtype=np.int64)
+            return np.zeros(len(tracks), dtype=np.int64), np.zeros(len(tracks), dtype=bool)
         if n % self.config.camera_every == 0:
             image = self.world.render(segmentation=False)
             if self.config.keep_images:
@@ -422,27 +423,36 @@ class CoSimulation:
             origin, _ = self.head.head_pose_world()
             frame = self.visual_expert.label(image.rgb, position, rotation, azimuths,
                                              self._visual_rng, origin=origin)
-            self._visual_of_track = {t.id: int(v) for t, v in zip(tracks, frame.labels)}
-        return np.array([self._visual_of_track.get(t.id, 0) for t in tracks], dtype=np.int64)
+            self._visual_of_track = {t.id: (int(v), bool(seen))
+                                     for t, v, seen in zip(tracks, frame.labels, frame.sensed)}
+        seen = [self._visual_of_track.get(t.id, (0, False)) for t in tracks]
+        return (np.array([v for v, _ in seen], dtype=np.int64),
+                np.array([s for _, s in seen], dtype=bool))
 
-    def _observations(self, tracks, slots, audio_labels, audio_sensed, visual) -> Observations:
+    def _observations(self, tracks, slots, audio, visual) -> Observations:
+        """DWmod's input: per slot, the track's azimuth, labels and whether each expert had
+        an input for it (a sounding source; a detection in the image), as GEPE gives them."""
         J, M = self.config.n_slots, self.scenario.n_modalities
         azimuth = np.zeros((1, J))
         labels = np.zeros((1, J, M), dtype=np.int64)
+        sensed = np.zeros((1, J, M), dtype=bool)
         present = np.zeros((1, J), dtype=bool)
         active = np.zeros((1, J), dtype=bool)
         for k, (track, slot) in enumerate(zip(tracks, slots)):
             if slot < 0:
                 continue
             azimuth[0, slot] = track.azimuth_world
-            labels[0, slot, self._audio_m] = audio_labels[k]
+            labels[0, slot, self._audio_m] = audio[0][k]
+            sensed[0, slot, self._audio_m] = audio[1][k]
             if self._visual_m is not None:
-                labels[0, slot, self._visual_m] = visual[k]
+                labels[0, slot, self._visual_m] = visual[0][k]
+                sensed[0, slot, self._visual_m] = visual[1][k]
             present[0, slot] = True
             # Sound activity with a hangover, as voice-activity detectors have: a talker's
             # syllables are one sound, not an onset each.
             active[0, slot] = track.silent_s <= self.config.activity_hangover_s
-        return Observations(azimuth=azimuth, labels=labels, present=present, active=active)
+        return Observations(azimuth=azimuth, labels=labels, present=present, active=active,
+                            sensed=sensed)
 
 
 def _one_rate(rates: np.ndarray, modality) -> float | tuple[float, ...]:

@@ -52,6 +52,28 @@ def test_the_head_turns_to_the_first_object_it_hears(short):
     assert first < 40  # heard, localised and decided within 0.8 s
 
 
+def test_the_model_is_told_which_expert_had_an_input_for_each_track(short):
+    # As GEPE tells it at the label level: audio for a sounding source behind the track,
+    # visual for a detection in the image; with window labelling an expert without input
+    # says ∅ at once instead of voting ∅ for a window's length.
+    sim = CoSimulation(short, CosimConfig(camera_every=5), np.random.SeedSequence(0))
+    seen = []
+    step = sim.model.step
+    sim.model.step = lambda obs: seen.append(obs) or step(obs)
+    try:
+        records = [sim.step() for _ in range(60)]
+    finally:
+        sim.close()
+    sensed = np.array([o.sensed[0] for o in seen])              # (T, slots, modalities)
+    present = np.array([o.present[0] for o in seen])
+    assert not sensed[~present].any()
+    assert sensed[..., 0].any()                                  # the talker is heard
+    facing = [k for k, r in enumerate(records)
+              if abs(math.degrees(r.head_yaw) - 60.0) < 5.0 and r.focus_track >= 0]
+    assert facing and sensed[facing[-1], :, 1].any()             # and seen once faced
+    assert not sensed[:5, :, 1].any()                            # not seen at rest (0°)
+
+
 def test_same_seed_same_run(short):
     a = play(short, seed=4, frames=50, error_rate=0.4)
     b = play(short, seed=4, frames=50, error_rate=0.4)
