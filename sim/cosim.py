@@ -211,13 +211,17 @@ class SoundScene:
 class TrackSlots:
     """Tracks → DWmod object slots, with object identity kept across track breaks.
 
-    A track keeps its slot for life. A new track born within ``reid_gate`` of a live
-    track that holds a slot is a second track of that object and gets none (it takes the
-    slot over if it outlives the first). A new track born within ``reid_gate`` of where a
-    track now gone was last seen continues that object (same slot: sources do not jump,
-    and a talker's track breaking in a pause, or a track re-born after a head turn,
-    is the same object); otherwise it takes an empty slot, a new object. When every slot
-    is held, the slot of the track gone the longest is retired from the model (its object
+    A track becomes an object when an expert first has an input for it (a sound class
+    behind it, or a detection in the image): a track that nobody can label — a ghost of
+    the diffuse noise, a reflection — takes no slot, so it can neither count in the
+    environment nor, brought near a source later, become a second object of it. A track
+    keeps its slot for life. A track that would take a slot within ``reid_gate`` of a
+    live track holding one is a second track of that object and gets none (it takes the
+    slot over if it outlives the first). One within ``reid_gate`` of where a track now
+    gone was last seen continues that object (same slot: sources do not jump, and a
+    talker's track breaking in a pause, or a track re-born after a head turn, is the
+    same object); otherwise it takes an empty slot, a new object. When every slot is
+    held, the slot of the track gone the longest is retired from the model (its object
     stays counted in the environment) and reused.
 
     Parameters
@@ -234,10 +238,11 @@ class TrackSlots:
         self._last_seen = np.full(n_slots, -1, dtype=np.int64)
         self._last_azimuth = np.zeros(n_slots)
 
-    def assign(self, track_ids, azimuths, frame: int) -> tuple[np.ndarray, np.ndarray]:
-        """Slot of each track ``(n_tracks,)`` (-1 for a second track of an object already
-        held), and the slots whose objects must be retired before the new tracks take them
-        ``(n_slots,)`` bool.
+    def assign(self, track_ids, azimuths, frame: int,
+               perceived=None) -> tuple[np.ndarray, np.ndarray]:
+        """Slot of each track ``(n_tracks,)`` (-1 for a track that is no object: a second
+        track of an object already held, or one never perceived), and the slots whose
+        objects must be retired before the new tracks take them ``(n_slots,)`` bool.
 
         Parameters
         ----------
@@ -245,7 +250,12 @@ class TrackSlots:
         azimuths : np.ndarray
             World azimuth of each track, rad, ``(n_tracks,)``.
         frame : int
+        perceived : np.ndarray of bool, optional
+            Whether an expert has an input for each track now ``(n_tracks,)``; a track
+            without a slot takes one only on such a frame. All by default.
         """
+        if perceived is None:
+            perceived = np.ones(len(track_ids), dtype=bool)
         freed = np.zeros(self.n_slots, dtype=bool)
         slots = np.full(len(track_ids), -1, dtype=np.int64)
         alive = np.isin(self.track_of_slot, np.asarray(track_ids, dtype=np.int64))
@@ -254,7 +264,7 @@ class TrackSlots:
             if held.size:
                 slots[k] = held[0]
         held_now = slots >= 0
-        for k in np.flatnonzero(slots < 0):
+        for k in np.flatnonzero((slots < 0) & np.asarray(perceived, dtype=bool)):
             gone = (self.track_of_slot >= 0) & ~alive
             gap = np.abs(wrap_angle(azimuths[k] - self._last_azimuth))
             if ((gap <= self.reid_gate) & alive).any() and held_now.any():
@@ -365,7 +375,8 @@ class CoSimulation:
         # 5. eyes: render every camera_every frames; labels per track from the image.
         visual, visual_sensed = self._visual_labels(tracks, azimuths, n)
         # 6. objects: a model slot per track.
-        slots, freed = self.slots.assign([t.id for t in tracks], azimuths, n)
+        slots, freed = self.slots.assign([t.id for t in tracks], azimuths, n,
+                                         perceived=audio.sensed | visual_sensed)
         if freed.any():
             self.model.retire(freed[None])
         observations = self._observations(tracks, slots, (audio.labels, audio.sensed),

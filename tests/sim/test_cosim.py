@@ -77,8 +77,9 @@ def test_the_model_is_told_which_expert_had_an_input_for_each_track(short):
 def test_same_seed_same_run(short):
     a = play(short, seed=4, frames=50, error_rate=0.4)
     b = play(short, seed=4, frames=50, error_rate=0.4)
-    assert [(r.head_yaw, r.focus_track, r.tracks) for r in a] == \
-           [(r.head_yaw, r.focus_track, r.tracks) for r in b]
+    # repr: a track that is no object has weight NaN, which == would never match
+    assert repr([(r.head_yaw, r.focus_track, r.tracks) for r in a]) == \
+           repr([(r.head_yaw, r.focus_track, r.tracks) for r in b])
 
 
 def test_track_slots_keep_objects_across_track_breaks():
@@ -96,6 +97,19 @@ def test_track_slots_keep_objects_across_track_breaks():
     # All slots held: a new track far from all takes the slot gone the longest.
     s, freed = slots.assign([10, 11, 12], np.radians([-90.0, 170.0, 100.0]), 4)
     assert s.tolist() == [1, 2, 0] and freed.tolist() == [True, False, False]
+
+
+def test_a_track_nobody_can_label_is_no_object_nor_a_second_one_later():
+    slots = TrackSlots(3, math.radians(10))
+    # A ghost of the noise (no expert input) takes no slot.
+    s, _ = slots.assign([3], np.radians([40.0]), 0, perceived=np.array([False]))
+    assert s.tolist() == [-1]
+    # A talker starts near it: its track is the object; the ghost, now beside a held
+    # track, is its second track and still no object when it is labelled too.
+    s, _ = slots.assign([3, 4], np.radians([45.0, 50.0]), 1, perceived=np.array([False, True]))
+    assert s.tolist() == [-1, 0]
+    s, _ = slots.assign([3, 4], np.radians([47.0, 50.0]), 2, perceived=np.array([True, True]))
+    assert s.tolist() == [-1, 0]
 
 
 def cosim(tmp_path, scenario_path, *args, out="out"):
