@@ -3,10 +3,10 @@
 Each default is the reading closest to the paper's text, with one exception: labels are
 voted over a short window (``labelling``) before they make a category, because with the
 paper's 40 % per-frame errors the literal per-frame reading almost never lets a weight
-reach the motor threshold in time (the fire is faced within 1 s in 1 % of runs), while the
-paper's Fig. 5 shows the dynamic strategy following the ideal schedule. The docstring of
-each field says why, and what the authors' later public code (the Head Turning
-Modulation model, HTM) chose instead.
+reach the motor threshold in time (the fire is faced within 1 s of ignition in 1 % of
+label-level runs), while the paper's Fig. 5 shows the dynamic strategy following the
+ideal schedule. The docstring of each field says why, and what the authors' later public
+code (the Head Turning Modulation model, HTM) chose instead.
 """
 
 from __future__ import annotations
@@ -75,8 +75,10 @@ class ModelConfig:
         §IV-A gives them, the literal reading. At ε = 40 % both labels of an object are
         right on only 36 % of frames, so with three or four objects some category changes
         on nearly every frame, congruence flickers, n restarts and Eq. (9) seldom reaches
-        0.98: on the bundled scenario the fire is faced 2.6 s after ignition on average
-        (``dwmod reproduce --set labelling=frame``), not the ~100 ms of §III-B.2.
+        0.98: on the bundled scenario the events of the ideal schedule are faced 2.6 s
+        late on average and the fire within 1 s of its ignition in 1 % of runs
+        (``dwmod reproduce --set labelling=frame --set selection=newest``), not after
+        the ~100 ms of §III-B.2.
     window_frames : int
         Window length for ``labelling="window"``, frames, >= 1. Default 20 (400 ms): at
         ε = 40 % with four labels (∅ included) a wrong label wins a 10-frame vote on 4 %
