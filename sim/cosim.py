@@ -421,7 +421,8 @@ class CoSimulation:
         followed[close] = candidates[best[close]]
         return followed
 
-    def _visual_labels(self, tracks, azimuths: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    def _visual_labels(self, tracks, azimuths: np.ndarray,
+                       n: int) -> tuple[np.ndarray, np.ndarray]:
         """Visual label per track, and whether the camera saw anything for it: from a new
         image every ``camera_every`` frames, else the track's from the last image."""
         if self.visual_expert is None:
