@@ -44,9 +44,9 @@ from scipy.optimize import linear_sum_assignment
 from robot import binaural_model as bm
 from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfig
 from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
-from sim.errors import InputError
-from sim.outputs import OutputDir, atomic_write_text, check_writable
+from sim.outputs import OutputDir, atomic_write_text
 from sim.sources import make_source
+from sim.suite import add_suite_arguments, check_suite_arguments, print_summary
 
 #: Source level at 1 m, dB SPL, and distance from the head, metres.
 LEVEL_DB_SPL = 70.0
@@ -381,19 +381,13 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "localise-eval", help="localisation-accuracy suite (ITD/ILD synthesis, GCC-PHAT, Kalman)",
         description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", default="runs/localise-eval",
-                        help="output folder (default: runs/localise-eval)")
-    parser.add_argument("--quick", action="store_true",
-                        help="coarse sweep that runs in a few seconds")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the suite (default 0)")
+    add_suite_arguments(parser, "runs/localise-eval", "coarse sweep that runs in a few seconds")
     parser.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
     """Run the suite, print the table, write the files."""
-    check_writable(args.out)
-    if args.seed < 0:
-        raise InputError("command line", "--seed", f"must be a non-negative integer, got {args.seed}")
+    check_suite_arguments(args)
     start = time.perf_counter()
     result = run_suite(args.quick, args.seed)
     elapsed = time.perf_counter() - start
@@ -405,8 +399,7 @@ def main(args: argparse.Namespace) -> int:
         _plot(result, out)
     print(format_table(result["rows"]))
     print()
-    for key, value in result["summary"].items():
-        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+    print_summary(result["summary"])
     print(f"wrote {args.out}/localisation.json, error_vs_azimuth.png, front_back_confusion.png "
           f"({elapsed:.1f} s)")
     return 0

@@ -55,9 +55,9 @@ import numpy as np
 from robot.camera import CameraIntrinsics
 from robot.vision import VisionConfig, VisualLabelExpert, wrap_angle
 from sim import scene
-from sim.errors import InputError
-from sim.outputs import OutputDir, atomic_write_text, check_writable
+from sim.outputs import OutputDir, atomic_write_text
 from sim.scenario import parse_scenario
+from sim.suite import add_suite_arguments, check_suite_arguments, print_summary
 from sim.world import PARKING_DEPTH_M, World
 
 RESOLUTIONS = ((80, 60), (160, 120), (320, 240))
@@ -446,18 +446,13 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "vision-eval", help="visual-label expert against the rendered ground truth",
         description=__doc__.split("\n\n")[0])
-    parser.add_argument("--out", default="runs/vision-eval",
-                        help="output folder (default: runs/vision-eval)")
-    parser.add_argument("--quick", action="store_true", help="a coarse sweep of a few seconds")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the suite (default 0)")
+    add_suite_arguments(parser, "runs/vision-eval", "a coarse sweep of a few seconds")
     parser.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
     """Run the suite, print the tables, write ``vision.json`` and the plots."""
-    check_writable(args.out)
-    if args.seed < 0:
-        raise InputError("command line", "--seed", f"must be a non-negative integer, got {args.seed}")
+    check_suite_arguments(args)
     start = time.perf_counter()
     result = run_suite(args.quick, args.seed)
     elapsed = time.perf_counter() - start
@@ -468,8 +463,7 @@ def main(args: argparse.Namespace) -> int:
         _plot(result, out)
     print(format_table(result["tables"]))
     print()
-    for key, value in result["summary"].items():
-        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+    print_summary(result["summary"])
     print(f"wrote {args.out}/vision.json, vision_eval.png, bearing_error.png "
           f"({result['frames']} frames, {elapsed:.1f} s)")
     return 0

@@ -1,0 +1,32 @@
+"""The command line the evaluation suites share (``localise-eval``, ``vision-eval``):
+their ``--out``, ``--quick`` and ``--seed`` options, the checks made before any work, and
+the summary lines they print."""
+
+from __future__ import annotations
+
+import argparse
+
+from sim.errors import InputError
+from sim.outputs import check_writable
+
+
+def add_suite_arguments(parser: argparse.ArgumentParser, default_out: str,
+                        quick_help: str) -> None:
+    """Add ``--out DIR`` (default ``default_out``), ``--quick`` and ``--seed S``."""
+    parser.add_argument("--out", default=default_out,
+                        help=f"output folder (default: {default_out})")
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    parser.add_argument("--seed", type=int, default=0, help="seed of the suite (default 0)")
+
+
+def check_suite_arguments(args: argparse.Namespace) -> None:
+    """Refuse an output folder that cannot be written or a negative seed, before any work."""
+    check_writable(args.out)
+    if args.seed < 0:
+        raise InputError("command line", "--seed", f"must be a non-negative integer, got {args.seed}")
+
+
+def print_summary(summary: dict) -> None:
+    """One ``key: value`` line per summary entry, floats to 4 significant digits."""
+    for key, value in summary.items():
+        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
