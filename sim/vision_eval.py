@@ -382,6 +382,18 @@ def format_table(tables: dict) -> str:
     return "\n".join(lines)
 
 
+def _percent_lines(ax, rows: list, x_key: str, keys: tuple, xlabel: str, title: str) -> None:
+    """One line per score in ``keys`` (a fraction, drawn in %) against ``x_key``."""
+    x = [r[x_key] for r in rows]
+    for key in keys:
+        ax.plot(x, [100 * r[key] for r in rows], marker="o", label=key.replace("_", " "))
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("%")
+    ax.set_title(title)
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+
+
 def _plot(result: dict, out: OutputDir) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -390,27 +402,12 @@ def _plot(result: dict, out: OutputDir) -> None:
     figure = Figure(figsize=(10.0, 7.5), layout="constrained")
     FigureCanvasAgg(figure)
     axes = figure.subplots(2, 2)
-    rows = tables["distance"]
-    ax = axes[0, 0]
-    x = [r["distance_m"] for r in rows]
-    for key, name in (("label_accuracy", "label accuracy"), ("recall", "recall"),
-                      ("precision", "precision")):
-        ax.plot(x, [100 * r[key] for r in rows], marker="o", label=name)
-    ax.set_xlabel("distance from the robot (m)")
-    ax.set_ylabel("%")
-    ax.set_title("160×120, not cut by the image sides")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
-    ax = axes[0, 1]
-    rows = tables["position"]
-    x = [r["position"] for r in rows]
-    for key, name in (("label_accuracy", "label accuracy"), ("recall", "recall")):
-        ax.plot(x, [100 * r[key] for r in rows], marker="o", label=name)
-    ax.set_xlabel("azimuth off the head's direction / half field of view")
-    ax.set_ylabel("%")
-    ax.set_title("Position in the image (1 = the edge)")
-    ax.grid(True, alpha=0.3)
-    ax.legend()
+    _percent_lines(axes[0, 0], tables["distance"], "distance_m",
+                   ("label_accuracy", "recall", "precision"), "distance from the robot (m)",
+                   "160×120, not cut by the image sides")
+    _percent_lines(axes[0, 1], tables["position"], "position", ("label_accuracy", "recall"),
+                   "azimuth off the head's direction / half field of view",
+                   "Position in the image (1 = the edge)")
     ax = axes[1, 0]
     rows = tables["occlusion"]
     ax.bar(range(len(rows)), [100 * r["label_accuracy"] for r in rows], color="tab:blue")
