@@ -168,7 +168,6 @@ class DynamicWeighting:
             self._ring = np.full((W, J, M, B), L, dtype=self._vote_dtype)
             self._votes = np.zeros((J, M, L + 1, B), dtype=self._vote_dtype)
             self._votes[:, :, L] = W
-            self._blank = np.ones((J, M, B), dtype=bool)   # windows holding no vote
 
     # Batch-first views of the state, for users and tests.
     @property
@@ -228,7 +227,6 @@ class DynamicWeighting:
             self._ring[..., rows] = L
             self._votes[..., rows] = 0
             self._votes[:, :, L, rows] = self.config.window_frames
-            self._blank[..., rows] = True
 
     def retire(self, slots: np.ndarray) -> None:
         """Free object slots for new objects, keeping what their objects taught.
@@ -264,7 +262,6 @@ class DynamicWeighting:
             self._ring[:, j, :, b] = L
             self._votes[j, :, :, b] = 0
             self._votes[j, :, L, b] = self.config.window_frames
-            self._blank[j, :, b] = True
 
     # ------------------------------------------------------------------ one frame
     def step(self, obs: Observations) -> MotorOrder:
@@ -404,15 +401,13 @@ class DynamicWeighting:
         self._ring[slot] = vote
         # An expert with no input (out of view, silence) reports ∅ at once and its
         # window starts afresh when the input comes back.
-        # (Once emptied, a window stays empty while the expert is without input.)
-        self._blank &= vote == L
-        forget = present[:, None] & ~sensed & ~self._blank      # (J, M, B)
+        # (A window that holds no vote, all L, has nothing to forget.)
+        forget = present[:, None] & ~sensed & (self._votes[:, :, L] < W)   # (J, M, B)
         if forget.any():
             self._ring[:, forget] = L
             for label in range(L):
                 self._votes[:, :, label][forget] = 0
             self._votes[:, :, L][forget] = W
-            self._blank |= forget
         # Majority over the window; a tie goes to this frame's label, then to the lower
         # label: the largest key (2 votes + this frame) * L + (L - 1 - label) wins (a max
         # over the label axis is several times faster than an argmax over it).
