@@ -103,8 +103,9 @@ class LocaliserConfig:
         Frame length the noise-floor window is counted in, seconds.
     smoothing : float
         Recursive averaging of the GCC-PHAT function over frames, ``r <- s r + (1 - s)
-        r_now``, in [0, 1): steadier peaks for simultaneous sources, at the price of a lag
-        of ``s / (1 - s)`` frames while the head turns.
+        r_now``, in [0, 1): steadier peaks for simultaneous sources. The averaged cues lag
+        ``s / (1 - s)`` frames behind the head while it turns, so the head yaw they are
+        paired with is averaged alike (:attr:`FrameEstimate.head_yaw`).
     """
 
     fs: float = 16000.0
@@ -187,6 +188,14 @@ class TrackerConfig:
         A confirmed track without update for longer than this is deleted, seconds.
     front_back_llr : float
         Log-likelihood ratio at which one front/back hypothesis is dropped.
+    clutter_probability : float
+        Probability that a measurement given to a track is clutter (a peak of the diffuse
+        noise, another source's) rather than the track's source; in [0, 1). Each front/
+        back hypothesis scores a measurement by the mixture ``(1 - q) N(v; 0, S) + q /
+        (2 pi)``, so one stray peak moves the log-likelihood ratio by a few units at most
+        and a side is settled by several consistent frames, not by one outlier; and each
+        hypothesis moves by the probability that the measurement is its source's
+        (probabilistic data association). 0: the plain Kalman filter.
     llr_memory_s : float
         Time constant of the leaky sum of log-likelihood ratios, seconds.
     merge_distance : float
@@ -202,6 +211,7 @@ class TrackerConfig:
     confirm_window: int = 5
     max_silence_s: float = 5.0
     front_back_llr: float = 12.0
+    clutter_probability: float = 0.2
     llr_memory_s: float = 4.0
     merge_distance: float = float(np.deg2rad(4.0))
 
@@ -220,6 +230,7 @@ class TrackerConfig:
                              f"got {self.confirm_hits} > {self.confirm_window}")
         _check_range("max_silence_s", self.max_silence_s, 0.0, 3600.0)
         _check_range("front_back_llr", self.front_back_llr, 0.5, 1000.0)
+        _check_range("clutter_probability", self.clutter_probability, 0.0, 0.99)
         _check_range("llr_memory_s", self.llr_memory_s, 0.05, 3600.0)
         _check_range("merge_distance", self.merge_distance, 0.0, 1.0)
 
@@ -246,6 +257,10 @@ class FrameEstimate:
         Frame level, mean of both ears, dB SPL (-inf for digital silence).
     noise_floor_db_spl : float
         Current noise-floor estimate, dB SPL.
+    head_yaw : float
+        The head yaw the cues belong to, radians: the one given with the frame, or with
+        ``smoothing`` the same recursive average of the yaws of the frames averaged; NaN
+        when none was given.
     """
 
     itd_s: np.ndarray
@@ -255,6 +270,7 @@ class FrameEstimate:
     lateral_ild: float
     level_db_spl: float
     noise_floor_db_spl: float = -math.inf
+    head_yaw: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -279,6 +295,9 @@ class Track:
         Time since the track was born, seconds.
     silent_s : float
         Time since its last measurement, seconds.
+    mirror_world : float
+        While unresolved, the other azimuth its cues allow, behind the interaural axis (the
+        mirror image of ``azimuth_world``), world radians; NaN once resolved.
     """
 
     id: int
@@ -289,6 +308,7 @@ class Track:
     front_back_resolved: bool
     age_s: float
     silent_s: float
+    mirror_world: float = math.nan
 
     @property
     def azimuth_world_deg(self) -> float:
@@ -376,6 +396,7 @@ class CueEstimator:
         self._level_index = 0
         self._levels_seen = 0  # finite entries of _levels
         self._correlation: np.ndarray | None = None
+        self._yaw = math.nan
 
     def _plan(self, n: int) -> tuple:
         plan = self._plans.get(n)
@@ -384,13 +405,16 @@ class CueEstimator:
             self._plans[n] = plan
         return plan
 
-    def estimate(self, ear_signals) -> FrameEstimate:
+    def estimate(self, ear_signals, head_yaw: float = math.nan) -> FrameEstimate:
         """Estimate the cues of one frame.
 
         Parameters
         ----------
         ear_signals : array_like
             Pressure at the ears, pascals, shape ``(2, n)``, index 0 the left ear, ``n >= 32``.
+        head_yaw : float, optional
+            Head yaw during the frame, radians, averaged as the correlation is
+            (``FrameEstimate.head_yaw``).
 
         Returns
         -------
@@ -415,7 +439,7 @@ class CueEstimator:
         floor = self._noise_floor(level)
         if level < cfg.min_level_db_spl or level < floor + cfg.noise_margin_db:
             return FrameEstimate(empty, empty, empty, np.full(len(ild_bands), np.nan), math.nan,
-                                 level, floor)
+                                 level, floor, head_yaw)
         spectra = np.fft.rfft(x * window, n_fft, axis=-1)
         cross = spectra[0, band] * np.conj(spectra[1, band])
         magnitude = np.abs(cross)
@@ -425,9 +449,13 @@ class CueEstimator:
         correlation = (whitened @ steering).real
         if cfg.smoothing > 0.0:
             if self._correlation is not None and self._correlation.shape == correlation.shape:
-                # r <- s r + (1 - s) r_now
+                # r <- s r + (1 - s) r_now, and the yaw the average belongs to alike
                 correlation = cfg.smoothing * self._correlation + (1.0 - cfg.smoothing) * correlation
+                if math.isfinite(self._yaw):
+                    head_yaw = bm.wrap_angle_float(
+                        self._yaw + (1.0 - cfg.smoothing) * bm.wrap_angle_float(head_yaw - self._yaw))
             self._correlation = correlation
+            self._yaw = head_yaw
         itd, strength = self._peaks(correlation)
         lateral = bm.lateral_from_itd(itd, cfg.itd_model, cfg.head_radius_m, cfg.speed_of_sound_m_s)
         power_spectra = (spectra * np.conj(spectra)).real
@@ -446,7 +474,8 @@ class CueEstimator:
                 # median: the middle value, or the mean of the middle two
                 lateral_ild = (lateral_bands[middle] if len(lateral_bands) % 2 else
                                (lateral_bands[middle - 1] + lateral_bands[middle]) / 2.0)
-        return FrameEstimate(itd, lateral, strength, np.array(ild), lateral_ild, level, floor)
+        return FrameEstimate(itd, lateral, strength, np.array(ild), lateral_ild, level, floor,
+                             head_yaw)
 
     def _noise_floor(self, level: float) -> float:
         """Minimum frame level over the window, once the window spans a level range of more
@@ -532,9 +561,11 @@ def kalman_predict(kf: KalmanFilter, transition: tuple[float, float, float, floa
     P[1, 1] = a10 * f10 + a11 * f11 + q11
 
 
-def kalman_update_first_state(kf: KalmanFilter, z: float, r: float) -> None:
+def kalman_update_first_state(kf: KalmanFilter, z: float, r: float, weight: float = 1.0) -> None:
     """:meth:`filterpy.kalman.KalmanFilter.update` of a 2-state filter that measures its
-    first state (``H = [1, 0]``, scalar ``z``), in closed form.
+    first state (``H = [1, 0]``, scalar ``z``), in closed form; with ``weight < 1``, the
+    probabilistic-data-association update of one measurement that is the source's with
+    that probability.
 
     Parameters
     ----------
@@ -546,11 +577,14 @@ def kalman_update_first_state(kf: KalmanFilter, z: float, r: float) -> None:
         The measurement of the first state.
     r : float
         Its variance ``R``.
+    weight : float
+        Probability ``b`` that the measurement comes from the filter's source, in [0, 1].
 
     Notes
     -----
     With ``H = [1, 0]``: ``y = z - x_0``, ``S = P_00 + R``, ``K = P H' / S = [P_00, P_10] /
-    S``, and the covariance in Joseph's form, as filterpy computes it.
+    S``, and the covariance in Joseph's form, as filterpy computes it. With ``b < 1``
+    (PDA): ``x = x + b K y`` and ``P = (1 - b) P + b P_updated + b (1 - b) y^2 K K'``.
 
     References
     ----------
@@ -571,10 +605,19 @@ def kalman_update_first_state(kf: KalmanFilter, z: float, r: float) -> None:
     m00, m01 = g * p00, g * p01
     m10, m11 = p10 - k1 * p00, p11 - k1 * p01
     k0r, k1r = k0 * r, k1 * r
-    P[0, 0] = m00 * g + k0r * k0
-    P[0, 1] = m01 - m00 * k1 + k0r * k1
-    P[1, 0] = m10 * g + k1r * k0
-    P[1, 1] = m11 - m10 * k1 + k1r * k1
+    q00, q01 = m00 * g + k0r * k0, m01 - m00 * k1 + k0r * k1
+    q10, q11 = m10 * g + k1r * k0, m11 - m10 * k1 + k1r * k1
+    if weight >= 1.0:
+        P[0, 0], P[0, 1], P[1, 0], P[1, 1] = q00, q01, q10, q11
+        return
+    b, c = weight, 1.0 - weight
+    x[0, 0] = x0 + b * k0 * y
+    x[1, 0] = x1 + b * k1 * y
+    spread = b * c * y * y
+    P[0, 0] = c * p00 + b * q00 + spread * k0 * k0
+    P[0, 1] = c * p01 + b * q01 + spread * k0 * k1
+    P[1, 0] = c * p10 + b * q10 + spread * k1 * k0
+    P[1, 1] = c * p11 + b * q11 + spread * k1 * k1
 
 
 def gated_assignment(cost: list[list[float]], gate2: float) -> list[tuple[int, int]]:
@@ -716,6 +759,19 @@ class AzimuthTracker:
         sigma = sigma_itd / max(slope, 0.05 * self.head_radius_m / self.speed_of_sound_m_s)
         return min(sigma, self._max_sigma) ** 2
 
+    def _score(self, innovation: float, S: float) -> tuple[float, float]:
+        """The log-likelihood of an innovation under the source-or-clutter mixture,
+        ``log((1 - q) N(v; 0, S) + q / (2 pi))`` (q = ``clutter_probability``), and the
+        probability that it is the source's."""
+        q = self.config.clutter_probability
+        gaussian = -0.5 * (innovation * innovation / S + math.log(2.0 * math.pi * S))
+        if q == 0.0:
+            return gaussian, 1.0
+        a, b = math.log1p(-q) + gaussian, math.log(q / (2.0 * math.pi))
+        top = max(a, b)
+        total = top + math.log(math.exp(a - top) + math.exp(b - top))
+        return total, math.exp(a - total)
+
     @staticmethod
     def _innovation(azimuth: float, candidates: tuple[float, float]) -> float:
         """The wrapped innovation of the candidate (front, back) nearer to ``azimuth``."""
@@ -800,10 +856,9 @@ class AzimuthTracker:
             azimuth, p00 = kf.x.item(0), kf.P.item(0)
             innovation = self._innovation(azimuth, candidates)
             S = p00 + variance
-            # log N(v; 0, S) up to a constant: -(v^2 / S + log S) / 2
-            hypothesis.log_likelihood = (self._leak * hypothesis.log_likelihood
-                                         - 0.5 * (innovation**2 / S + math.log(S)))
-            kalman_update_first_state(kf, azimuth + innovation, variance)
+            score, weight = self._score(innovation, S)
+            hypothesis.log_likelihood = self._leak * hypothesis.log_likelihood + score
+            kalman_update_first_state(kf, azimuth + innovation, variance, weight)
             kf.x[0, 0] = bm.wrap_angle_float(kf.x.item(0))
         if len(track.hypotheses) == 2:
             a, b = track.hypotheses
@@ -853,7 +908,9 @@ class AzimuthTracker:
                              variance=track.kf.P.item(0), rate=rate,
                              active=track.active, front_back_resolved=track.resolved,
                              age_s=(self._frame - track.born_frame) * dt,
-                             silent_s=(self._frame - track.last_update_frame) * dt))
+                             silent_s=(self._frame - track.last_update_frame) * dt,
+                             mirror_world=(bm.wrap_angle_float(track.hypotheses[1].kf.x.item(0))
+                                           if len(track.hypotheses) == 2 else math.nan)))
         return tuple(out)
 
 
@@ -898,7 +955,7 @@ class LocalisationExpert:
         """
         if not _is_number(head_yaw) or not math.isfinite(head_yaw):
             raise ValueError(f"head_yaw must be a finite number of radians, got {head_yaw!r}")
-        estimate = self.cues.estimate(ear_signals)
+        estimate = self.cues.estimate(ear_signals, float(head_yaw))
         lateral, strength = estimate.lateral, estimate.strength
         if lateral.size == 1 and math.isfinite(estimate.lateral_ild) \
                 and abs(estimate.lateral_ild) > _CONTRADICTION_RAD \
@@ -906,5 +963,5 @@ class LocalisationExpert:
                 and np.sign(estimate.lateral_ild) != np.sign(lateral[0]):
             # the level difference contradicts the time difference: a spurious peak
             lateral, strength = lateral[:0], strength[:0]
-        tracks = self.tracker.update(lateral, strength, float(head_yaw))
+        tracks = self.tracker.update(lateral, strength, estimate.head_yaw)
         return LocalisationFrame(tracks, estimate)

@@ -93,6 +93,38 @@ def test_a_head_turn_resolves_front_and_back(azimuth_deg):
     assert abs(bm.wrap_angle(np.deg2rad(turned[0].azimuth_world_deg - azimuth_deg))) < np.deg2rad(2.0)
 
 
+def test_an_unresolved_track_reports_its_mirror_image_until_a_turn_settles_it():
+    still = run([150], frames=40)[-1].tracks[0]
+    assert abs(still.azimuth_world_deg - 30.0) < 2.0        # heard in front first
+    assert abs(math.degrees(still.mirror_world) - 150.0) < 2.0
+    turned = run([150], frames=40, yaw_of=turn)[-1].tracks[0]
+    assert turned.front_back_resolved and math.isnan(turned.mirror_world)
+
+
+def feed(tracker, lateral_deg, yaw_deg, frames=1):
+    for _ in range(frames):
+        tracks = tracker.update([math.radians(lateral_deg)], [1.0], math.radians(yaw_deg))
+    return tracks
+
+
+@pytest.mark.parametrize("clutter, settled_by_one", [(0.2, False), (0.0, True)])
+def test_one_stray_measurement_does_not_settle_front_and_back(clutter, settled_by_one):
+    # A source at 30° in front, the head still at 0°: front (30°) and back (150°) explain
+    # the cues alike. Then the head is at 10° and one measurement (40°) fits the back
+    # image only, as a peak of another source or of the noise can: with the clutter
+    # mixture one such frame is not enough to settle the side; with the plain Gaussian
+    # score it is, wrongly.
+    tracker = AzimuthTracker(TrackerConfig(clutter_probability=clutter))
+    (track,) = feed(tracker, 30.0, 0.0, frames=10)
+    assert not track.front_back_resolved
+    (track,) = feed(tracker, 40.0, 10.0)
+    assert track.front_back_resolved is settled_by_one
+    if not settled_by_one:
+        # the frames that follow, all consistent with the front, settle it right
+        (track,) = feed(tracker, 20.0, 10.0, frames=5)
+        assert track.front_back_resolved and abs(track.azimuth_world_deg - 30.0) < 2.0
+
+
 def test_wrap_around_at_180_degrees():
     tracks = run([179.0], frames=40, yaw_of=turn)[-1].tracks
     assert len(tracks) == 1
@@ -194,6 +226,25 @@ def test_closed_form_kalman_steps_match_filterpy(seed):
                 kalman_update_first_state(fast, z, r)
                 assert np.allclose(fast.x, reference.x, rtol=0, atol=1e-12)
                 assert np.allclose(fast.P, reference.P, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("weight", [0.0, 0.3, 0.9])
+def test_weighted_update_is_the_data_association_mixture(weight):
+    """With weight b, the update is the PDA mixture of 'the measurement is the source's'
+    (the Kalman update, probability b) and 'it is clutter' (no update): its mean and
+    covariance are those of the two-component mixture."""
+    x0, p0 = [0.3, -0.1], np.array([[0.02, 0.004], [0.004, 0.05]])
+    z, r = 0.45, 0.01
+    updated = _filterpy_reference(x0, p0, np.eye(2), np.zeros((2, 2)))
+    updated.update(np.array([[z]]), R=np.array([[r]]))
+    prior = np.array(x0)[:, None]
+    mean = weight * updated.x + (1 - weight) * prior
+    spread = sum(w * (m - mean) @ (m - mean).T for w, m in ((weight, updated.x), (1 - weight, prior)))
+    expected_P = weight * updated.P + (1 - weight) * p0 + spread
+    fast = _filterpy_reference(x0, p0, np.eye(2), np.zeros((2, 2)))
+    kalman_update_first_state(fast, z, r, weight)
+    assert np.allclose(fast.x, mean, rtol=0, atol=1e-12)
+    assert np.allclose(fast.P, expected_P, rtol=0, atol=1e-12)
 
 
 @given(st.lists(st.lists(st.one_of(st.floats(0.0, 30.0), st.just(math.inf)), min_size=1,
