@@ -341,6 +341,7 @@ class CoSimulation:
         self.model = DynamicWeighting(label_counts, config.n_slots, 1, config.strategy,
                                       config.model, rest_azimuth=scenario.rest_azimuth)
         self.frame = 0
+        self._last_yaw: float | None = None
         self.audio: list[np.ndarray] = []
         self.images: list[tuple[int, np.ndarray]] = []
 
@@ -363,10 +364,17 @@ class CoSimulation:
         ears = self.renderer.render_frame(signals, positions, mics, rotation, active=sounding)
         if cfg.keep_audio:
             self.audio.append(ears.astype(np.float32))
-        # 3. localisation: tracks in world azimuth.
-        tracks = self.localiser.process(ears, head_yaw_from_rotation(rotation)).tracks
+        # 3. localisation: tracks in world azimuth. The ears heard the frame while the head
+        # moved from its last pose to this one (the renderer interpolates across the
+        # frame), so the cues belong with the yaw halfway through it.
+        yaw = head_yaw_from_rotation(rotation)
+        previous = yaw if self._last_yaw is None else self._last_yaw
+        self._last_yaw = yaw
+        tracks = self.localiser.process(
+            ears, float(wrap_angle(previous + 0.5 * wrap_angle(yaw - previous)))).tracks
         azimuths = np.array([t.azimuth_world for t in tracks], dtype=float)
-        followed = self._followed_objects(azimuths, truth, sounding)
+        mirrors = np.array([t.mirror_world for t in tracks], dtype=float)
+        followed = self._followed_objects(azimuths, mirrors, truth, sounding)
         # 4. audio labels: the class of the source behind each track.
         classes = self.sounds.classes_at(n)
         source_class = [classes[k] if k >= 0 else None for k in followed]
@@ -408,14 +416,20 @@ class CoSimulation:
                            true_azimuth=np.where(truth.present, truth.azimuth_world, np.nan))
 
     # ------------------------------------------------------------------ stages
-    def _followed_objects(self, azimuths: np.ndarray, truth, sounding) -> np.ndarray:
-        """Ground truth: index of the object each track follows, -1 for none (the nearest
-        sounding object within ``truth_gate``)."""
+    def _followed_objects(self, azimuths: np.ndarray, mirrors: np.ndarray, truth,
+                          sounding) -> np.ndarray:
+        """Ground truth: index of the object each track follows, -1 for none: the nearest
+        sounding object within ``truth_gate`` of the track, or, while two ears cannot yet
+        tell front from back, of its mirror image (NaN in ``mirrors`` once resolved). A
+        source behind the head is first heard at its image in front; its sound class is
+        still heard, and the head turn toward it is what tells the sides apart."""
         followed = np.full(azimuths.size, -1, dtype=np.int64)
         if azimuths.size == 0 or not sounding.any():
             return followed
         candidates = np.flatnonzero(sounding)
-        gap = np.abs(wrap_angle(azimuths[:, None] - truth.azimuth_world[candidates][None]))
+        source = truth.azimuth_world[candidates][None]
+        gap = np.abs(wrap_angle(azimuths[:, None] - source))
+        gap = np.fmin(gap, np.abs(wrap_angle(mirrors[:, None] - source)))
         best = np.argmin(gap, axis=1)
         close = gap[np.arange(azimuths.size), best] <= self.config.truth_gate
         followed[close] = candidates[best[close]]

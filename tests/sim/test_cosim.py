@@ -3,6 +3,7 @@
 import csv
 import json
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -80,6 +81,40 @@ def test_same_seed_same_run(short):
     # repr: a track that is no object has weight NaN, which == would never match
     assert repr([(r.head_yaw, r.focus_track, r.tracks) for r in a]) == \
            repr([(r.head_yaw, r.focus_track, r.tracks) for r in b])
+
+
+def test_the_ears_are_heard_at_the_yaw_halfway_through_the_frame(short):
+    # The renderer moves the ears from the last pose to this one across the frame, so the
+    # frame's cues belong to the yaw halfway between: the localiser must get that one,
+    # not the pose at the frame's end (a 3.4° bias per frame at full speed).
+    sim = CoSimulation(short, CosimConfig(camera_every=5), np.random.SeedSequence(0))
+    heard = []
+    process = sim.localiser.process
+    sim.localiser.process = lambda ears, yaw: heard.append(yaw) or process(ears, yaw)
+    try:
+        yaws = [sim.step().head_yaw for _ in range(60)]
+    finally:
+        sim.close()
+    turning = np.abs(np.diff(yaws)) > math.radians(1.0)
+    assert turning.sum() >= 3                           # the head turns to the talker
+    halfway = 0.5 * (np.array(yaws[:-1]) + np.array(yaws[1:]))
+    assert np.allclose(heard[1:], halfway, atol=1e-9)
+    assert heard[0] == pytest.approx(yaws[0])
+
+
+def test_a_track_at_the_mirror_image_of_a_source_carries_its_sound(short):
+    # A source behind the head is first heard at its image in front; until a head turn
+    # tells the sides apart, its sound class is still what the track carries.
+    sim = CoSimulation(short, CosimConfig(camera_every=5), np.random.SeedSequence(0))
+    sim.close()
+    truth = SimpleNamespace(azimuth_world=np.radians([150.0, -60.0]))
+    sounding = np.array([True, True])
+    front, mirror = np.radians([30.0, 10.0]), np.radians([150.0, 170.0])
+    assert sim._followed_objects(front, mirror, truth, sounding).tolist() == [0, -1]
+    resolved = np.full(2, np.nan)                       # once resolved, its side only
+    assert sim._followed_objects(front, resolved, truth, sounding).tolist() == [-1, -1]
+    assert sim._followed_objects(np.radians([150.0, -55.0]), resolved, truth,
+                                 sounding).tolist() == [0, 1]
 
 
 def test_track_slots_keep_objects_across_track_breaks():
