@@ -103,9 +103,18 @@ class LocaliserConfig:
         Frame length the noise-floor window is counted in, seconds.
     smoothing : float
         Recursive averaging of the GCC-PHAT function over frames, ``r <- s r + (1 - s)
-        r_now``, in [0, 1): steadier peaks for simultaneous sources. The averaged cues lag
-        ``s / (1 - s)`` frames behind the head while it turns, so the head yaw they are
-        paired with is averaged alike (:attr:`FrameEstimate.head_yaw`).
+        r_now``, in [0, 1): steadier peaks for simultaneous sources. The average lags the
+        head while it turns, and a cue that lags a turn looks like a source behind the
+        head (its lateral angle changes as a mirror image's would), so see below.
+    turn_locate : float
+        When the head turned by more than this since the last frame, radians, each peak
+        found in the averaged correlation is located on the frame's own correlation, at
+        its highest point within ``locate_window_s`` of the averaged peak, and paired with
+        the frame's yaw. Otherwise the averaged peak is kept and paired with the yaw
+        averaged as the correlation is (:attr:`FrameEstimate.head_yaw`).
+    locate_window_s : float
+        Half-width of that search, seconds of ITD (at full head speed a source's ITD
+        moves about 60 µs per 20 ms frame).
     """
 
     fs: float = 16000.0
@@ -124,6 +133,8 @@ class LocaliserConfig:
     noise_margin_db: float = 3.0
     frame_s: float = 0.02
     smoothing: float = 0.5
+    turn_locate: float = float(np.deg2rad(1.0))
+    locate_window_s: float = 1.25e-4
 
     def __post_init__(self):
         if not _is_number(self.fs) or not math.isfinite(self.fs) or self.fs < 8000.0:
@@ -158,6 +169,8 @@ class LocaliserConfig:
         _check_range("frame_s", self.frame_s, 1e-3, 1.0)
         if not _is_number(self.smoothing) or not 0.0 <= self.smoothing < 1.0:
             raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing!r}")
+        _check_range("turn_locate", self.turn_locate, 0.0, math.pi)
+        _check_range("locate_window_s", self.locate_window_s, 0.0, self.max_lag_s)
 
 
 @dataclass(frozen=True)
@@ -396,7 +409,9 @@ class CueEstimator:
         self._level_index = 0
         self._levels_seen = 0  # finite entries of _levels
         self._correlation: np.ndarray | None = None
-        self._yaw = math.nan
+        self._yaw = math.nan          # the yaw the averaged correlation belongs to
+        self._given_yaw = math.nan    # the last frame's
+        self._locate_points = int(round(cfg.locate_window_s / self._lag_step))
 
     def _plan(self, n: int) -> tuple:
         plan = self._plans.get(n)
@@ -447,6 +462,9 @@ class CueEstimator:
         # G = X_L X_R^* / |X_L X_R^*|
         whitened = cross / np.maximum(magnitude, tiny)
         correlation = (whitened @ steering).real
+        own, given = correlation, head_yaw
+        turned = abs(bm.wrap_angle_float(head_yaw - self._given_yaw)) > cfg.turn_locate
+        self._given_yaw = head_yaw
         if cfg.smoothing > 0.0:
             if self._correlation is not None and self._correlation.shape == correlation.shape:
                 # r <- s r + (1 - s) r_now, and the yaw the average belongs to alike
@@ -456,7 +474,11 @@ class CueEstimator:
                         self._yaw + (1.0 - cfg.smoothing) * bm.wrap_angle_float(head_yaw - self._yaw))
             self._correlation = correlation
             self._yaw = head_yaw
-        itd, strength = self._peaks(correlation)
+        if turned and own is not correlation:
+            itd, strength = self._peaks(correlation, own)
+            head_yaw = given
+        else:
+            itd, strength = self._peaks(correlation)
         lateral = bm.lateral_from_itd(itd, cfg.itd_model, cfg.head_radius_m, cfg.speed_of_sound_m_s)
         power_spectra = (spectra * np.conj(spectra)).real
         ild = []
@@ -491,8 +513,11 @@ class CueEstimator:
         low, high = float(np.fmin.reduce(levels)), float(np.fmax.reduce(levels))
         return low if high - low > 2.0 * self.config.noise_margin_db else -math.inf
 
-    def _peaks(self, correlation: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """ITDs (seconds) and heights of the highest local maxima of the GCC-PHAT, ``(K,)``.
+    def _peaks(self, correlation: np.ndarray,
+               locate: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """ITDs (seconds) and heights of the highest local maxima of the GCC-PHAT, ``(K,)``;
+        with ``locate``, each maximum's ITD is read from that correlation instead, at its
+        highest point within ``locate_window_s`` of the maximum.
 
         The few peaks are refined in Python floats: numpy's per-call overhead would exceed
         the arithmetic on 1-3 values many times over.
@@ -507,17 +532,24 @@ class CueEstimator:
         candidates.sort(key=r.__getitem__)
         candidates.reverse()  # highest first (ties: the later lag first)
         lowest = cfg.relative_peak * r[candidates[0]]
+        where = r if locate is None else locate.tolist()
+        last = len(r) - 2
         itd, height = [], []
         for c in candidates[:cfg.max_sources]:
-            y0, y1, y2 = r[c - 1], r[c], r[c + 1]
-            if y1 < lowest:
+            if r[c] < lowest:
                 break
+            peak = r[c]
+            if locate is not None:
+                lo, hi = max(1, c - self._locate_points), min(last, c + self._locate_points)
+                c = max(range(lo, hi + 1), key=where.__getitem__)
+            y0, y1, y2 = where[c - 1], where[c], where[c + 1]
             curvature = y0 - 2.0 * y1 + y2
             # parabola vertex: delta = (y0 - y2) / (2 (y0 - 2 y1 + y2))
             delta = 0.5 * (y0 - y2) / curvature if curvature < 0.0 else 0.0
             lag = self._lags[c] + delta * self._lag_step
             itd.append(min(max(lag, -self.max_itd), self.max_itd))
-            peak = y1 - 0.25 * (y0 - y2) * delta  # parabola value at its vertex
+            if locate is None:
+                peak = y1 - 0.25 * (y0 - y2) * delta  # parabola value at its vertex
             height.append(min(max(peak, 0.0), 1.0))
         return np.array(itd), np.array(height)
 

@@ -125,6 +125,26 @@ def test_one_stray_measurement_does_not_settle_front_and_back(clutter, settled_b
         assert track.front_back_resolved and abs(track.azimuth_world_deg - 30.0) < 2.0
 
 
+def test_cues_heard_during_a_head_turn_point_at_the_source():
+    # The renderer moves the ears across each frame; the expert gets the yaw halfway
+    # through it. The averaged correlation lags the turn (a lagging cue looks like a source
+    # behind), so while the head turns each peak is located on the frame's own correlation.
+    rng = np.random.default_rng(3)
+    renderer = BinauralRenderer(1, BinauralConfig(snr_db=20.0), rng.spawn(1)[0])
+    source = make_source("noise", FS, 70.0, rng.spawn(1)[0])
+    position = np.array([[1.5 * math.cos(math.radians(60)), 1.5 * math.sin(math.radians(60)), 0]])
+    yaw = [min(60.0, max(0.0, (k - 10) * 6.9)) for k in range(30)]  # 345°/s, as the head
+    expert, errors = LocalisationExpert(), []
+    for k in range(30):
+        mics, rotation = yaw_head_pose(math.radians(yaw[k]))
+        ears = renderer.render_frame(source.next_frame(N)[None], position, mics, rotation)
+        frame = expert.process(ears, math.radians(0.5 * (yaw[k] + yaw[max(k - 1, 0)])))
+        front = math.degrees(frame.estimate.head_yaw + frame.estimate.lateral[0])
+        errors.append(front - 60.0)
+    assert max(abs(e) for e in errors[11:20]) < 2.0              # while turning
+    assert abs(frame.tracks[0].azimuth_world_deg - 60.0) < 1.5
+
+
 def test_wrap_around_at_180_degrees():
     tracks = run([179.0], frames=40, yaw_of=turn)[-1].tracks
     assert len(tracks) == 1
