@@ -18,9 +18,13 @@ Each 20 ms frame, :class:`LocalisationExpert` takes the ear signals and the head
 Front and back are told apart by the head's own rotation: each unresolved track keeps one
 Kalman filter per hypothesis; when the head turns, the true source stays put in world
 coordinates while its mirror image moves at twice the head's angular velocity, so the
-filter of the wrong hypothesis accumulates large innovations. Once the log-likelihood
-ratio of the two exceeds a threshold, the losing filter is dropped. With a still head both
-hypotheses explain the data equally and the track reports the one in front.
+filter of the wrong hypothesis accumulates large innovations. Each scores a measurement
+against clutter as well (a stray peak of the noise or of another source cannot settle the
+side alone) and moves by the probability that the measurement is its source's. Once the
+log-likelihood ratio of the two exceeds a threshold, the losing filter is dropped. With a
+still head both hypotheses explain the data equally and the track reports the one in
+front (and its mirror image, ``Track.mirror_world``). While the head turns, cues are
+located on the frame's own correlation, not on the average over frames, which lags.
 
 Tracks are kept through silences of up to ``max_silence_s`` (5 s by default): the rate
 relaxes to zero and the variance grows, but the track and its id remain.
@@ -105,7 +109,7 @@ class LocaliserConfig:
         Recursive averaging of the GCC-PHAT function over frames, ``r <- s r + (1 - s)
         r_now``, in [0, 1): steadier peaks for simultaneous sources. The average lags the
         head while it turns, and a cue that lags a turn looks like a source behind the
-        head (its lateral angle changes as a mirror image's would), so see below.
+        head (its lateral angle changes as a mirror image's would): see ``turn_locate``.
     turn_locate : float
         When the head turned by more than this since the last frame, radians, each peak
         found in the averaged correlation is located on the frame's own correlation, at
@@ -271,9 +275,9 @@ class FrameEstimate:
     noise_floor_db_spl : float
         Current noise-floor estimate, dB SPL.
     head_yaw : float
-        The head yaw the cues belong to, radians: the one given with the frame, or with
-        ``smoothing`` the same recursive average of the yaws of the frames averaged; NaN
-        when none was given.
+        The head yaw the cues belong to, radians: with ``smoothing``, the same recursive
+        average of the yaws of the frames averaged, or the frame's own while the head
+        turns (see ``LocaliserConfig.turn_locate``); NaN when none was given.
     """
 
     itd_s: np.ndarray
