@@ -77,7 +77,8 @@ class CosimConfig:
         Source level at 1 m per sound class, dB SPL.
     truth_gate : float
         Largest azimuth difference, rad, for the simulation to say which source a track
-        follows (ground truth for the audio-label expert and the evaluation).
+        follows (ground truth for the audio-label expert and the evaluation), from the
+        track or, while its side is unresolved, from its mirror image.
     reid_gate : float
         A new track born this close (rad) to where a track now gone was last seen
         continues that track's object (see :class:`TrackSlots`).
