@@ -175,9 +175,8 @@ class SoundScene:
     """
 
     def __init__(self, scenario: Scenario, fs: float, levels_db_spl: dict, seeds):
-        names = [m.name for m in scenario.modalities]
-        self.audio = scenario.modalities[names.index("audio") if "audio" in names else 0]
-        self._tracks = [o.labels[names.index(self.audio.name)] for o in scenario.objects]
+        self.audio = scenario.modalities[scenario.audio_index]
+        self._tracks = [o.labels[scenario.audio_index] for o in scenario.objects]
         self._sources = []
         for obj, track, seq in zip(scenario.objects, self._tracks, seeds):
             classes = sorted({int(k) for k in np.unique(track)} - {0})
@@ -319,8 +318,7 @@ class CoSimulation:
             np.random.default_rng(noise_seed))
         self.localiser = LocalisationExpert(LocaliserConfig(fs=config.fs),
                                             TrackerConfig(frame_s=scenario.frame_s))
-        names = [m.name for m in scenario.modalities]
-        self._audio_m = names.index("audio") if "audio" in names else 0
+        self._audio_m = scenario.audio_index
         visual = [k for k, m in enumerate(scenario.modalities) if m.needs_view]
         self._visual_m = visual[0] if visual else None
         rates = scenario.error_rate_table()                     # (J, M, L)

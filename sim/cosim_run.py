@@ -94,7 +94,7 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
     true_azimuth = np.full((T, scenario.n_objects), np.nan)
     attended = np.full(T, np.nan)
     labels = [m.labels for m in scenario.modalities]
-    audio_m = next((k for k, m in enumerate(scenario.modalities) if m.name == "audio"), 0)
+    audio_m = scenario.audio_index
     visual_m = next((k for k, m in enumerate(scenario.modalities) if m.needs_view), None)
     log = io.StringIO()
     writer = csv.writer(log, lineterminator="\n")

@@ -65,8 +65,7 @@ class LabelGenerator:
         true = scenario.true_labels()                                   # (T, J, M)
         self._present = scenario.presence()                             # (T, J)
         self._needs_view = np.array([m.needs_view for m in scenario.modalities])
-        names = [m.name for m in scenario.modalities]
-        sound = names.index("audio") if "audio" in names else 0
+        sound = scenario.audio_index
         self._sound_needs_view = bool(self._needs_view[sound])
         hidden = np.where(self._needs_view, 0, true)                    # out of view
         self._sizes = np.array([len(m.labels) for m in scenario.modalities], dtype=np.int8)

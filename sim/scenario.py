@@ -58,6 +58,12 @@ class Modality:
         return self.labels.index(label)
 
 
+def audio_modality(modalities) -> int:
+    """Index of the modality whose labels are sound classes: the one named ``audio``, else
+    the first (the one the generator's sound and the co-simulation's ears stand for)."""
+    return next((k for k, m in enumerate(modalities) if m.name == "audio"), 0)
+
+
 @dataclass(frozen=True)
 class ObjectSpec:
     """One perceptual object o_j of the environment (Eq. 3), as the generator plays it.
@@ -140,6 +146,11 @@ class Scenario:
         return len(self.modalities)
 
     @property
+    def audio_index(self) -> int:
+        """Index of the audio modality (:func:`audio_modality`)."""
+        return audio_modality(self.modalities)
+
+    @property
     def azimuths(self) -> np.ndarray:
         """World azimuth of every object, radians, shape ``(n_objects,)``."""
         return np.array([o.azimuth for o in self.objects], dtype=float)
@@ -188,7 +199,6 @@ def count_moves(focus: np.ndarray) -> np.ndarray | int:
     start = np.full(focus.shape[:-1] + (1,), -1, dtype=focus.dtype)
     changes = np.count_nonzero(np.diff(focus, axis=-1, prepend=start), axis=-1)
     return int(changes) if np.ndim(changes) == 0 else changes
-
 
 
 def check_rate(value: Any, source: str, where: str) -> float:
@@ -466,8 +476,7 @@ def _parse_object(r: _Reader, raw: Any, where: str, n_frames: int, modalities,
                             present=(start, end), frame_s=frame_s, world=world,
                             default_kind=scene.kind_from_labels(modalities, tracks), index=index)
     if body is not None and body.levels_db_spl:
-        names = {m.name: m for m in modalities}
-        audio = names.get("audio", modalities[0])
+        audio = modalities[audio_modality(modalities)]
         for label, _ in body.levels_db_spl:
             if label not in audio.labels[1:]:
                 r.fail(f"{where}.body.levels_db_spl.{label}",

@@ -186,10 +186,10 @@ class BodySpec:
         Footprint radius, m (used for overlap checks and the map).
     appearance : Appearance
     motion : Motion or None
+        ``None`` for a body that stays where it is.
     levels_db_spl : tuple of (str, float)
         Sound level at 1 m, dB SPL, per audio label (sound class) the object emits; a class
         not listed sounds at its typical level (``sim.sources``).
-        ``None`` for a body that stays where it is.
     """
 
     kind: str
