@@ -405,9 +405,8 @@ class DynamicWeighting:
         forget = present[:, None] & ~sensed & (self._votes[:, :, L] < W)   # (J, M, B)
         if forget.any():
             self._ring[:, forget] = L
-            for label in range(L):
-                self._votes[:, :, label][forget] = 0
-            self._votes[:, :, L][forget] = W
+            # an empty window: no label voted, all W frames "no vote" (the label axis last)
+            self._votes.transpose(0, 1, 3, 2)[forget] = np.eye(1, L + 1, L, dtype=int)[0] * W
         # Majority over the window; a tie goes to this frame's label, then to the lower
         # label: the largest key (2 votes + this frame) * L + (L - 1 - label) wins (a max
         # over the label axis is several times faster than an argmax over it).

@@ -46,7 +46,7 @@ from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfi
 from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
 from sim.outputs import OutputDir, atomic_write_text
 from sim.sources import make_source
-from sim.suite import add_suite_arguments, check_suite_arguments, print_summary
+from sim.suite import add_suite_arguments, check_suite_arguments, format_summary
 
 #: Source level at 1 m, dB SPL, and distance from the head, metres.
 LEVEL_DB_SPL = 70.0
@@ -399,7 +399,7 @@ def main(args: argparse.Namespace) -> int:
         _plot(result, out)
     print(format_table(result["rows"]))
     print()
-    print_summary(result["summary"])
+    print(format_summary(result["summary"]))
     print(f"wrote {args.out}/localisation.json, error_vs_azimuth.png, front_back_confusion.png "
           f"({elapsed:.1f} s)")
     return 0

@@ -1,6 +1,6 @@
 """The command line the evaluation suites share (``localise-eval``, ``vision-eval``):
 their ``--out``, ``--quick`` and ``--seed`` options, the checks made before any work, and
-the summary lines they print."""
+the summary lines their handlers print."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ def check_suite_arguments(args: argparse.Namespace) -> None:
         raise InputError("command line", "--seed", f"must be a non-negative integer, got {args.seed}")
 
 
-def print_summary(summary: dict) -> None:
+def format_summary(summary: dict) -> str:
     """One ``key: value`` line per summary entry, floats to 4 significant digits."""
-    for key, value in summary.items():
-        print(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}")
+    return "\n".join(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}"
+                     for key, value in summary.items())

@@ -57,7 +57,7 @@ from robot.vision import VisionConfig, VisualLabelExpert, wrap_angle
 from sim import scene
 from sim.outputs import OutputDir, atomic_write_text
 from sim.scenario import parse_scenario
-from sim.suite import add_suite_arguments, check_suite_arguments, print_summary
+from sim.suite import add_suite_arguments, check_suite_arguments, format_summary
 from sim.world import PARKING_DEPTH_M, World
 
 RESOLUTIONS = ((80, 60), (160, 120), (320, 240))
@@ -460,7 +460,7 @@ def main(args: argparse.Namespace) -> int:
         _plot(result, out)
     print(format_table(result["tables"]))
     print()
-    print_summary(result["summary"])
+    print(format_summary(result["summary"]))
     print(f"wrote {args.out}/vision.json, vision_eval.png, bearing_error.png "
           f"({result['frames']} frames, {elapsed:.1f} s)")
     return 0
