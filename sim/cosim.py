@@ -419,16 +419,22 @@ class CoSimulation:
                           sounding) -> np.ndarray:
         """Ground truth: index of the object each track follows, -1 for none: the nearest
         sounding object within ``truth_gate`` of the track, or, while two ears cannot yet
-        tell front from back, of its mirror image (NaN in ``mirrors`` once resolved). A
-        source behind the head is first heard at its image in front; its sound class is
-        still heard, and the head turn toward it is what tells the sides apart."""
+        tell front from back, of its mirror image (NaN in ``mirrors`` once resolved) if no
+        track is within the gate of the object itself. A source behind the head is first
+        heard at its image in front; its sound class is still heard, and the head turn
+        toward it is what tells the sides apart."""
         followed = np.full(azimuths.size, -1, dtype=np.int64)
         if azimuths.size == 0 or not sounding.any():
             return followed
         candidates = np.flatnonzero(sounding)
         source = truth.azimuth_world[candidates][None]
         gap = np.abs(wrap_angle(azimuths[:, None] - source))
-        gap = np.fmin(gap, np.abs(wrap_angle(mirrors[:, None] - source)))
+        # A mirror image stands in for a source only while no track is heard at the source
+        # itself: the track that is follows it, and the leftover image of an older track
+        # would make the one source two objects of its category.
+        covered = (gap <= self.config.truth_gate).any(axis=0)
+        gap = np.where(covered[None], gap,
+                       np.fmin(gap, np.abs(wrap_angle(mirrors[:, None] - source))))
         best = np.argmin(gap, axis=1)
         close = gap[np.arange(azimuths.size), best] <= self.config.truth_gate
         followed[close] = candidates[best[close]]

@@ -117,6 +117,21 @@ def test_a_track_at_the_mirror_image_of_a_source_carries_its_sound(short):
                                  sounding).tolist() == [0, 1]
 
 
+def test_a_mirror_image_does_not_stand_in_for_a_source_a_track_already_follows(short):
+    # Traced in a fire run: a new track settled behind the head on the fire while an older,
+    # unresolved track kept the fire at its mirror image; both carried "crackling", the
+    # fire was two objects of its category, congruent, and the head turned away from it.
+    sim = CoSimulation(short, CosimConfig(camera_every=5), np.random.SeedSequence(0))
+    sim.close()
+    truth = SimpleNamespace(azimuth_world=np.radians([-100.0, 50.0]))
+    sounding = np.array([True, True])
+    azimuths = np.radians([-102.0, 20.0])              # the fire's track; an older one
+    mirrors = np.radians([np.nan, -96.0])               # ... whose other side is the fire
+    assert sim._followed_objects(azimuths, mirrors, truth, sounding).tolist() == [0, -1]
+    # Without the first track, the image is all that hears the fire.
+    assert sim._followed_objects(azimuths[1:], mirrors[1:], truth, sounding).tolist() == [0]
+
+
 def test_track_slots_keep_objects_across_track_breaks():
     slots = TrackSlots(3, math.radians(10))
     s, freed = slots.assign([7], np.radians([50.0]), 0)
