@@ -78,7 +78,8 @@ class CosimConfig:
     truth_gate : float
         Largest azimuth difference, rad, for the simulation to say which source a track
         follows (ground truth for the audio-label expert and the evaluation), from the
-        track or, while its side is unresolved, from its mirror image.
+        track or, while its side is unresolved and no track is at the source, from its
+        mirror image.
     reid_gate : float
         A new track born this close (rad) to where a track now gone was last seen
         continues that track's object (see :class:`TrackSlots`).
