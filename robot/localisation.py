@@ -763,6 +763,10 @@ class AzimuthTracker:
         self._transition = tuple(self._F.ravel().tolist())
         self._process_noise = tuple(self._Q.ravel().tolist())
         self._leak = math.exp(-dt / cfg.llr_memory_s)
+        q = cfg.clutter_probability
+        # log(1 - q) and log(q / 2 pi) of the source-or-clutter mixture (see _score)
+        self._log_source = math.log1p(-q)
+        self._log_clutter = math.log(q / (2.0 * math.pi)) if q > 0.0 else -math.inf
         self._rate_variance = float(np.deg2rad(30.0)) ** 2
         self._max_sigma = float(np.deg2rad(20.0))
         self._tracks: list[_TrackState] = []
@@ -799,11 +803,10 @@ class AzimuthTracker:
         """The log-likelihood of an innovation under the source-or-clutter mixture,
         ``log((1 - q) N(v; 0, S) + q / (2 pi))`` (q = ``clutter_probability``), and the
         probability that it is the source's."""
-        q = self.config.clutter_probability
         gaussian = -0.5 * (innovation * innovation / S + math.log(2.0 * math.pi * S))
-        if q == 0.0:
+        if self._log_clutter == -math.inf:
             return gaussian, 1.0
-        a, b = math.log1p(-q) + gaussian, math.log(q / (2.0 * math.pi))
+        a, b = self._log_source + gaussian, self._log_clutter
         top = max(a, b)
         total = top + math.log(math.exp(a - top) + math.exp(b - top))
         return total, math.exp(a - total)
