@@ -320,8 +320,7 @@ class CoSimulation:
         self.localiser = LocalisationExpert(LocaliserConfig(fs=config.fs),
                                             TrackerConfig(frame_s=scenario.frame_s))
         self._audio_m = scenario.audio_index
-        visual = [k for k, m in enumerate(scenario.modalities) if m.needs_view]
-        self._visual_m = visual[0] if visual else None
+        self._visual_m = scenario.visual_index
         rates = scenario.error_rate_table()                     # (J, M, L)
         self.audio_expert = AudioLabelExpert(AudioLabelConfig(
             labels=scenario.modalities[self._audio_m].labels,

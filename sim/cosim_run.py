@@ -95,7 +95,7 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
     attended = np.full(T, np.nan)
     labels = [m.labels for m in scenario.modalities]
     audio_m = scenario.audio_index
-    visual_m = next((k for k, m in enumerate(scenario.modalities) if m.needs_view), None)
+    visual_m = scenario.visual_index
     log = io.StringIO()
     writer = csv.writer(log, lineterminator="\n")
     history: dict[int, tuple] = {}

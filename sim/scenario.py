@@ -151,6 +151,12 @@ class Scenario:
         return audio_modality(self.modalities)
 
     @property
+    def visual_index(self) -> int | None:
+        """Index of the first modality that needs the object in view (the camera's), or
+        ``None`` when no modality does."""
+        return next((k for k, m in enumerate(self.modalities) if m.needs_view), None)
+
+    @property
     def azimuths(self) -> np.ndarray:
         """World azimuth of every object, radians, shape ``(n_objects,)``."""
         return np.array([o.azimuth for o in self.objects], dtype=float)
