@@ -21,10 +21,17 @@ coordinates while its mirror image moves at twice the head's angular velocity, s
 filter of the wrong hypothesis accumulates large innovations. Each scores a measurement
 against clutter as well (a stray peak of the noise or of another source cannot settle the
 side alone) and moves by the probability that the measurement is its source's. Once the
-log-likelihood ratio of the two exceeds a threshold, the losing filter is dropped. With a
-still head both hypotheses explain the data equally and the track reports the one in
-front (and its mirror image, ``Track.mirror_world``). While the head turns, cues are
-located on the frame's own correlation, not on the average over frames, which lags.
+log-likelihood ratio of the two exceeds a threshold, the side is settled: the track reports
+the winner. The other side is kept as a hypothesis that the settled side is the mirror
+image (the source at the measurement's other candidate, standing still), and a later turn
+that says otherwise reopens it: with its deficit capped at the threshold, the other side
+takes over when it leads by the threshold in turn. A side settled on one sound is not
+settled for the next one at the same lateral angle (a source starting behind where a
+ghost of the noise had been settled in front), and the head turning toward such a track
+is what reverses it. With a still head both hypotheses explain the data equally and an
+unresolved track reports the one in front (and its mirror image, ``Track.mirror_world``).
+While the head turns, cues are located on the frame's own correlation, not on the average
+over frames, which lags.
 
 Tracks are kept through silences of up to ``max_silence_s`` (5 s by default): the rate
 relaxes to zero and the variance grows, but the track and its id remain.
@@ -204,7 +211,9 @@ class TrackerConfig:
     max_silence_s : float
         A confirmed track without update for longer than this is deleted, seconds.
     front_back_llr : float
-        Log-likelihood ratio at which one front/back hypothesis is dropped.
+        Log-likelihood ratio at which a track's side is settled; a settled side is reversed
+        when the other leads by as much (its deficit is capped at this value, so reversing
+        a settled side takes twice the evidence).
     clutter_probability : float
         Probability that a measurement given to a track is clutter (a peak of the diffuse
         noise, another source's) rather than the track's source; in [0, 1). Each front/
@@ -307,7 +316,8 @@ class Track:
     active : bool
         Whether a measurement was assigned to the track in this frame.
     front_back_resolved : bool
-        Whether a head turn has settled which side of the interaural axis it is on.
+        Whether a head turn has settled which side of the interaural axis it is on (a
+        later turn can still reverse it).
     age_s : float
         Time since the track was born, seconds.
     silent_s : float
@@ -705,7 +715,7 @@ class _Hypothesis:
 
 @dataclass
 class _TrackState:
-    hypotheses: list[_Hypothesis]
+    hypotheses: list[_Hypothesis]    # [the side reported, the other side]
     born_frame: int
     last_update_frame: int
     hits: int = 1
@@ -899,13 +909,25 @@ class AzimuthTracker:
             hypothesis.log_likelihood = self._leak * hypothesis.log_likelihood + score
             kalman_update_first_state(kf, azimuth + innovation, variance, weight)
             kf.x[0, 0] = bm.wrap_angle_float(kf.x.item(0))
-        if len(track.hypotheses) == 2:
-            a, b = track.hypotheses
-            track.llr = b.log_likelihood - a.log_likelihood
-            if abs(track.llr) >= self.config.front_back_llr:
-                winner = b if track.llr > 0 else a
-                track.hypotheses = [winner]
-                track.resolved = True
+        a, b = track.hypotheses
+        threshold = self.config.front_back_llr
+        track.llr = b.log_likelihood - a.log_likelihood
+        if track.resolved:
+            # the other side: where the source is if the settled side is its mirror image,
+            # the measurement's other candidate, standing still
+            nearer = a.kf.x.item(0) + self._innovation(a.kf.x.item(0), candidates)
+            b.kf.x[0, 0] = bm.wrap_angle_float(candidates[0] + candidates[1] - nearer)
+            b.kf.x[1, 0] = 0.0
+            np.copyto(b.kf.P, a.kf.P)
+        if track.llr >= threshold or (not track.resolved and track.llr <= -threshold):
+            if track.llr > 0:
+                track.hypotheses = [b, a]
+                track.llr = -track.llr
+            track.resolved = True
+        if track.resolved and track.llr < -threshold:
+            # hysteresis: the settled side's lead is capped, so that a turn reverses it
+            track.hypotheses[1].log_likelihood = track.hypotheses[0].log_likelihood - threshold
+            track.llr = -threshold
         track.hits += 1
         track.last_update_frame = self._frame
         track.active = True
@@ -949,7 +971,7 @@ class AzimuthTracker:
                              age_s=(self._frame - track.born_frame) * dt,
                              silent_s=(self._frame - track.last_update_frame) * dt,
                              mirror_world=(bm.wrap_angle_float(track.hypotheses[1].kf.x.item(0))
-                                           if len(track.hypotheses) == 2 else math.nan)))
+                                           if not track.resolved else math.nan)))
         return tuple(out)
 
 

@@ -78,8 +78,8 @@ class CosimConfig:
     truth_gate : float
         Largest azimuth difference, rad, for the simulation to say which source a track
         follows (ground truth for the audio-label expert and the evaluation), from the
-        track or, while its side is unresolved and no track is at the source, from its
-        mirror image.
+        track or, while no track is at the source, from its mirror image (see
+        :func:`mirror_images`).
     reid_gate : float
         A new track born this close (rad) to where a track now gone was last seen
         continues that track's object (see :class:`TrackSlots`).
@@ -372,7 +372,7 @@ class CoSimulation:
         tracks = self.localiser.process(
             ears, float(wrap_angle(previous + 0.5 * wrap_angle(yaw - previous)))).tracks
         azimuths = np.array([t.azimuth_world for t in tracks], dtype=float)
-        mirrors = np.array([t.mirror_world for t in tracks], dtype=float)
+        mirrors = mirror_images(tracks, yaw)
         followed = self._followed_objects(azimuths, mirrors, truth, sounding)
         # 4. audio labels: the class of the source behind each track.
         classes = self.sounds.classes_at(n)
@@ -418,11 +418,10 @@ class CoSimulation:
     def _followed_objects(self, azimuths: np.ndarray, mirrors: np.ndarray, truth,
                           sounding) -> np.ndarray:
         """Ground truth: index of the object each track follows, -1 for none: the nearest
-        sounding object within ``truth_gate`` of the track, or, while two ears cannot yet
-        tell front from back, of its mirror image (NaN in ``mirrors`` once resolved) if no
-        track is within the gate of the object itself. A source behind the head is first
-        heard at its image in front; its sound class is still heard, and the head turn
-        toward it is what tells the sides apart."""
+        sounding object within ``truth_gate`` of the track, or of its mirror image
+        (:func:`mirror_images`; NaN for none) if no track is within the gate of the object
+        itself. A source behind the head is first heard at its image in front; its sound
+        class is still heard, and the head turn toward it is what tells the sides apart."""
         followed = np.full(azimuths.size, -1, dtype=np.int64)
         if azimuths.size == 0 or not sounding.any():
             return followed
@@ -484,6 +483,20 @@ class CoSimulation:
             active[0, slot] = track.silent_s <= self.config.activity_hangover_s
         return Observations(azimuth=azimuth, labels=labels, present=present, active=active,
                             sensed=sensed)
+
+
+def mirror_images(tracks, head_yaw: float) -> np.ndarray:
+    """The other world azimuth each track's cues allow, rad, ``(n_tracks,)``.
+
+    While a track's side is unresolved, the tracker's other hypothesis; once settled, the
+    track's mirror image through the interaural axis at ``head_yaw``, ``2 yaw + pi -
+    azimuth``. Two ears hear a source and its mirror image alike, so a track settled in
+    front, where a ghost of the noise had been, still receives the cues, and hears the
+    sound class, of a source that starts behind the robot at the same lateral angle.
+    """
+    azimuth = np.array([t.azimuth_world for t in tracks], dtype=float)
+    other = np.array([t.mirror_world for t in tracks], dtype=float)
+    return np.where(np.isnan(other), wrap_angle(2.0 * head_yaw + math.pi - azimuth), other)
 
 
 def _one_rate(rates: np.ndarray, modality) -> float | tuple[float, ...]:

@@ -125,6 +125,32 @@ def test_one_stray_measurement_does_not_settle_front_and_back(clutter, settled_b
         assert track.front_back_resolved and abs(track.azimuth_world_deg - 30.0) < 2.0
 
 
+def _lateral_deg(source_deg, yaw_deg):
+    """The lateral angle a source at ``source_deg`` has for a head at ``yaw_deg``."""
+    return math.degrees(math.asin(math.sin(math.radians(source_deg - yaw_deg))))
+
+
+def test_a_settled_side_is_reversed_when_a_turn_says_otherwise():
+    # A track settled in front at 30° (a turn to 20° and back); then a source starts behind,
+    # at 150°, which gives the still head the same lateral angle. The head turns toward the
+    # track at 300°/s, following it: the track's side reverses within a few frames and the
+    # head is led to the source, as one track. (Dropping the losing side for good, the
+    # track stays at 30° and the source becomes a second track.)
+    tracker = AzimuthTracker()
+    yaw = 0.0
+    for k in range(60):
+        yaw = min(20.0, max(0.0, (k - 10) * 2.0)) if k < 30 else max(0.0, yaw - 2.0)
+        tracks = feed(tracker, _lateral_deg(30.0, yaw), yaw)
+    (track,) = tracks
+    assert track.front_back_resolved and abs(track.azimuth_world_deg - 30.0) < 1.0
+    tracks = feed(tracker, _lateral_deg(150.0, yaw), yaw, frames=10)
+    for _ in range(40):
+        yaw += float(np.clip(tracks[0].azimuth_world_deg - yaw, -6.0, 6.0))
+        tracks = feed(tracker, _lateral_deg(150.0, yaw), yaw)
+    assert [t.id for t in tracks] == [track.id] and tracks[0].front_back_resolved
+    assert abs(tracks[0].azimuth_world_deg - 150.0) < 1.0 and abs(yaw - 150.0) < 1.0
+
+
 def test_cues_heard_during_a_head_turn_point_at_the_source():
     # The renderer moves the ears across each frame; the expert gets the yaw halfway
     # through it. The averaged correlation lags the turn (a lagging cue looks like a source

@@ -10,7 +10,8 @@ import pytest
 import yaml
 
 from sim.cli import main
-from sim.cosim import CoSimulation, CosimConfig, TrackSlots
+from robot.localisation import Track
+from sim.cosim import CoSimulation, CosimConfig, TrackSlots, mirror_images
 from sim.scenario import parse_scenario
 
 SHORT = {
@@ -130,6 +131,30 @@ def test_a_mirror_image_does_not_stand_in_for_a_source_a_track_already_follows(s
     assert sim._followed_objects(azimuths, mirrors, truth, sounding).tolist() == [0, -1]
     # Without the first track, the image is all that hears the fire.
     assert sim._followed_objects(azimuths[1:], mirrors[1:], truth, sounding).tolist() == [0]
+
+
+def test_a_track_settled_in_front_hears_the_source_behind_at_its_mirror_image(short):
+    # Traced in fire runs: a ghost of the noise had been settled in front at 20°; the fire
+    # starts at -100°, the same lateral angle for a head at 50°, and its cues go to that
+    # track. The ears hear the fire's crackling there all the same, so the track carries
+    # it while no track is at the fire itself.
+    def track(azimuth_deg, mirror_deg=math.nan):
+        return Track(id=1, azimuth_world=math.radians(azimuth_deg), variance=1e-4, rate=0.0,
+                     active=True, front_back_resolved=math.isnan(mirror_deg), age_s=1.0,
+                     silent_s=0.0, mirror_world=math.radians(mirror_deg))
+    tracks = [track(20.0), track(60.0, mirror_deg=175.0)]
+    mirrors = mirror_images(tracks, math.radians(50.0))
+    # settled: through the interaural axis at the yaw now (2 * 50 + 180 - 20 = 260 = -100);
+    # unresolved: the tracker's other hypothesis
+    assert np.degrees(mirrors) == pytest.approx([-100.0, 175.0])
+    sim = CoSimulation(short, CosimConfig(camera_every=5), np.random.SeedSequence(0))
+    sim.close()
+    truth = SimpleNamespace(azimuth_world=np.radians([-100.0]))
+    azimuths = np.radians([20.0, 60.0])
+    assert sim._followed_objects(azimuths, mirrors, truth, np.array([True])).tolist() == [0, -1]
+    # a track at the fire itself follows it; the settled ghost's image then stands for none
+    assert sim._followed_objects(np.radians([20.0, -98.0]), mirrors, truth,
+                                 np.array([True])).tolist() == [-1, 0]
 
 
 def test_track_slots_keep_objects_across_track_breaks():
