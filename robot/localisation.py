@@ -900,13 +900,15 @@ class AzimuthTracker:
 
     def _correct(self, track: _TrackState, candidates: tuple[float, float],
                  variance: float) -> None:
-        for hypothesis in track.hypotheses:
+        for h, hypothesis in enumerate(track.hypotheses):
             kf = hypothesis.kf
             azimuth, p00 = kf.x.item(0), kf.P.item(0)
             innovation = self._innovation(azimuth, candidates)
             S = p00 + variance
             score, weight = self._score(innovation, S)
             hypothesis.log_likelihood = self._leak * hypothesis.log_likelihood + score
+            if h and track.resolved:
+                continue  # the other side of a settled track is placed anew below
             kalman_update_first_state(kf, azimuth + innovation, variance, weight)
             kf.x[0, 0] = bm.wrap_angle_float(kf.x.item(0))
         a, b = track.hypotheses
