@@ -25,10 +25,10 @@ log-likelihood ratio of the two exceeds a threshold, the side is settled: the tr
 the winner. The other side is kept as a hypothesis that the settled side is the mirror
 image (the source at the measurement's other candidate, standing still), and a later turn
 that says otherwise reopens it: with its deficit capped at the threshold, the other side
-takes over when it leads by the threshold in turn. A side settled on one sound is not
-settled for the next one at the same lateral angle (a source starting behind where a
-ghost of the noise had been settled in front), and the head turning toward such a track
-is what reverses it. With a still head both hypotheses explain the data equally and an
+takes over when it leads by the threshold in turn. A side settled on one sound need not
+hold for the next one at the same lateral angle (a source starting behind where a ghost
+of the noise had been settled in front), and the head turning toward such a track is
+what reverses it. With a still head both hypotheses explain the data equally and an
 unresolved track reports the one in front (and its mirror image, ``Track.mirror_world``).
 While the head turns, cues are located on the frame's own correlation, not on the average
 over frames, which lags.
