@@ -304,6 +304,14 @@ def ild_db(lateral, frequency_hz, radius: float = HEAD_RADIUS_M,
     return 20.0 * np.log10(gain_left / gain_right)
 
 
+def mirror_azimuth(azimuth, head_yaw) -> np.ndarray:
+    """The mirror image of a world azimuth through the interaural axis of a head at
+    ``head_yaw``: ``2 yaw + pi - azimuth``, wrapped to ``[-pi, pi)``. A source there has the
+    same lateral angle, so the same ITD and ILD."""
+    yaw = np.asarray(head_yaw, dtype=float)
+    return wrap_angle(2.0 * yaw + np.pi - np.asarray(azimuth, dtype=float))
+
+
 def wrap_angle(angle) -> np.ndarray:
     """Wrap radians to ``[-pi, pi)``, any shape."""
     # wrap(a) = (a + pi) mod 2 pi - pi

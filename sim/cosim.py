@@ -35,7 +35,7 @@ import numpy as np
 
 from dwmod import DynamicWeighting, ModelConfig, Observations
 from robot.audio_labels import AudioLabelConfig, AudioLabelExpert
-from robot.binaural_model import head_yaw_from_rotation
+from robot.binaural_model import head_yaw_from_rotation, mirror_azimuth
 from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfig
 from robot.vision import VisionConfig, VisualLabelExpert
 from sim.binaural import BinauralConfig, BinauralRenderer
@@ -372,7 +372,7 @@ class CoSimulation:
         tracks = self.localiser.process(
             ears, float(wrap_angle(previous + 0.5 * wrap_angle(yaw - previous)))).tracks
         azimuths = np.array([t.azimuth_world for t in tracks], dtype=float)
-        mirrors = mirror_images(tracks, yaw)
+        mirrors = mirror_images(azimuths, [t.mirror_world for t in tracks], yaw)
         followed = self._followed_objects(azimuths, mirrors, truth, sounding)
         # 4. audio labels: the class of the source behind each track.
         classes = self.sounds.classes_at(n)
@@ -485,18 +485,19 @@ class CoSimulation:
                             sensed=sensed)
 
 
-def mirror_images(tracks, head_yaw: float) -> np.ndarray:
+def mirror_images(azimuths: np.ndarray, tracker_mirrors, head_yaw: float) -> np.ndarray:
     """The other world azimuth each track's cues allow, rad, ``(n_tracks,)``.
 
-    While a track's side is unresolved, the tracker's other hypothesis; once settled, the
-    track's mirror image through the interaural axis at ``head_yaw``, ``2 yaw + pi -
-    azimuth``. Two ears hear a source and its mirror image alike, so a track settled in
-    front, where a ghost of the noise had been, still receives the cues, and hears the
-    sound class, of a source that starts behind the robot at the same lateral angle.
+    While a track's side is unresolved, the tracker's other hypothesis
+    (``Track.mirror_world``, NaN once settled); once settled, the track's mirror image
+    through the interaural axis at ``head_yaw``
+    (:func:`robot.binaural_model.mirror_azimuth`). Two ears hear a source and its mirror
+    image alike, so a track settled in front, where a ghost of the noise had been, still
+    receives the cues, and hears the sound class, of a source that starts behind the
+    robot at the same lateral angle.
     """
-    azimuth = np.array([t.azimuth_world for t in tracks], dtype=float)
-    other = np.array([t.mirror_world for t in tracks], dtype=float)
-    return np.where(np.isnan(other), wrap_angle(2.0 * head_yaw + math.pi - azimuth), other)
+    other = np.asarray(tracker_mirrors, dtype=float)
+    return np.where(np.isnan(other), mirror_azimuth(azimuths, head_yaw), other)
 
 
 def _one_rate(rates: np.ndarray, modality) -> float | tuple[float, ...]:

@@ -161,7 +161,7 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
             if abs(abs(_lateral(azimuth, yaw)) - np.pi / 2) < AXIS_MARGIN:
                 continue
             scored += 1
-            mirror = 2.0 * yaw + np.pi - azimuth  # mirror about the interaural axis
+            mirror = bm.mirror_azimuth(azimuth, yaw)
             if frame.tracks:
                 estimates = np.array([tr.azimuth_world for tr in frame.tracks])
                 nearest = estimates[np.argmin(np.minimum(np.abs(bm.wrap_angle(estimates - azimuth)),

@@ -143,7 +143,8 @@ def test_a_track_settled_in_front_hears_the_source_behind_at_its_mirror_image(sh
                      active=True, front_back_resolved=math.isnan(mirror_deg), age_s=1.0,
                      silent_s=0.0, mirror_world=math.radians(mirror_deg))
     tracks = [track(20.0), track(60.0, mirror_deg=175.0)]
-    mirrors = mirror_images(tracks, math.radians(50.0))
+    mirrors = mirror_images(np.array([t.azimuth_world for t in tracks]),
+                            [t.mirror_world for t in tracks], math.radians(50.0))
     # settled: through the interaural axis at the yaw now (2 * 50 + 180 - 20 = 260 = -100);
     # unresolved: the tracker's other hypothesis
     assert np.degrees(mirrors) == pytest.approx([-100.0, 175.0])
