@@ -33,6 +33,15 @@ unresolved track reports the one in front (and its mirror image, ``Track.mirror_
 While the head turns, cues are located on the frame's own correlation, not on the average
 over frames, which lags.
 
+Sources need not be at the ears' height. Two ears measure the lateral angle, and for a
+source at elevation e, ``sin(lateral) = cos(e) sin(azimuth - yaw)``: heard in the ears'
+plane, a talker's mouth above the ears or a fire on the floor is placed nearer the median
+plane than it is, by up to e near the interaural axis, and by an amount that changes as
+the head turns, which looks like motion and leads the track off the source in mid-turn.
+Each track therefore fits ``cos(e)`` to its measurements, which a yaw turn makes
+observable (for a still source ``sin(lateral)`` is a sinusoid of the yaw whose amplitude
+is ``cos(e)``), and places its lateral angles on that cone.
+
 Tracks are kept through silences of up to ``max_silence_s`` (5 s by default): the rate
 relaxes to zero and the variance grows, but the track and its id remain.
 
@@ -226,6 +235,18 @@ class TrackerConfig:
         Time constant of the leaky sum of log-likelihood ratios, seconds.
     merge_distance : float
         Confirmed tracks closer than this (radians) are merged into the older one.
+    max_elevation : float
+        Largest elevation, above or below the ears' plane, a track's cone of confusion is
+        fitted for, radians, in [0, pi/2). Two ears measure the lateral angle, and a source
+        at elevation e and azimuth a relative to the head has ``sin(lateral) = cos(e)
+        sin(a)``: a talker's mouth 0.5 m above the ears at 2 m is heard up to 15° nearer
+        the median plane than it is, a fire on the floor up to 19°, and as the head turns
+        that error changes, as if the source moved. Each track fits ``cos(e)`` (its cone
+        scale) from the measurements of head turns (:meth:`AzimuthTracker._fit_cone`),
+        within ``[cos(max_elevation), 1]``; until a turn shows it, a track is taken in the
+        ears' plane. 0 assumes every source there.
+    elevation_memory_s : float
+        Time constant of that fit's forgetting, seconds of updates.
     """
 
     frame_s: float = 0.02
@@ -240,6 +261,8 @@ class TrackerConfig:
     clutter_probability: float = 0.2
     llr_memory_s: float = 4.0
     merge_distance: float = float(np.deg2rad(4.0))
+    max_elevation: float = float(np.deg2rad(35.0))
+    elevation_memory_s: float = 2.0
 
     def __post_init__(self):
         _check_range("frame_s", self.frame_s, 1e-3, 1.0)
@@ -259,6 +282,8 @@ class TrackerConfig:
         _check_range("clutter_probability", self.clutter_probability, 0.0, 0.99)
         _check_range("llr_memory_s", self.llr_memory_s, 0.05, 3600.0)
         _check_range("merge_distance", self.merge_distance, 0.0, 1.0)
+        _check_range("max_elevation", self.max_elevation, 0.0, 1.5)
+        _check_range("elevation_memory_s", self.elevation_memory_s, 0.05, 3600.0)
 
 
 @dataclass(frozen=True)
@@ -325,6 +350,10 @@ class Track:
     mirror_world : float
         While unresolved, the other azimuth its cues allow, behind the interaural axis (the
         mirror image of ``azimuth_world``), world radians; NaN once resolved.
+    elevation : float
+        How far above or below the ears' plane the source is, radians, as fitted from head
+        turns (``TrackerConfig.max_elevation``); 0 until a turn shows otherwise. Its sign
+        is not observable with two ears and yaw turns.
     """
 
     id: int
@@ -336,6 +365,7 @@ class Track:
     age_s: float
     silent_s: float
     mirror_world: float = math.nan
+    elevation: float = 0.0
 
     @property
     def azimuth_world_deg(self) -> float:
@@ -723,7 +753,10 @@ class _TrackState:
     llr: float = 0.0
     resolved: bool = False
     active: bool = True
-    history: list = field(default_factory=list)
+    # cone scale cos(elevation), and the sums of its weighted least-squares fit
+    # (see AzimuthTracker._fit_cone): [Scc, Scs, Sss, bc, bs]
+    cone: float = 1.0
+    fit: list = field(default_factory=lambda: [0.0] * 5)
 
     @property
     def kf(self) -> KalmanFilter:
@@ -747,11 +780,15 @@ class AzimuthTracker:
     white-noise acceleration ``Q`` and ``H = [1, 0]``; its predict and update steps are
     computed by :func:`kalman_predict` and :func:`kalman_update_first_state`, the same
     equations written out for 2 x 2 matrices. A lateral angle ``theta`` measured
-    at head yaw ``psi`` gives the candidates ``psi + theta`` (front) and ``psi + pi -
-    theta`` (back); each hypothesis is updated with the candidate nearer to its prediction,
-    the innovation wrapped to ``[-pi, pi)``. The measurement variance follows from the ITD
-    noise through the slope of Woodworth's formula, ``sigma_theta = sigma_ITD / ((a/c)(1 +
-    cos theta))``.
+    at head yaw ``psi`` gives the candidates ``psi + r`` (front) and ``psi + pi - r``
+    (back), ``r = asin(sin(theta) / cos(e))`` on the cone of confusion of the track's
+    elevation ``e`` (``r = theta`` in the ears' plane); each hypothesis is updated with the
+    candidate nearer to its prediction, the innovation wrapped to ``[-pi, pi)``. The
+    measurement variance follows from the ITD noise through the slope of Woodworth's
+    formula, ``sigma_theta = sigma_ITD / ((a/c)(1 + cos theta))``, carried through ``r``,
+    plus what the uncertainty of ``cos(e)`` adds (large near the interaural axis until a
+    turn has fitted it). ``cos(e)`` is fitted per track by weighted least squares from the
+    turns (:meth:`_fit_cone`).
 
     References
     ----------
@@ -779,6 +816,12 @@ class AzimuthTracker:
         self._log_clutter = math.log(q / (2.0 * math.pi)) if q > 0.0 else -math.inf
         self._rate_variance = float(np.deg2rad(30.0)) ** 2
         self._max_sigma = float(np.deg2rad(20.0))
+        self._min_cone = math.cos(cfg.max_elevation)
+        self._cone_leak = math.exp(-dt / cfg.elevation_memory_s)
+        # the variance of sin(lateral) for a full-strength peak ahead: the fit's unit weight
+        self._cone_unit = (cfg.itd_noise_s * speed_of_sound_m_s / (2.0 * head_radius_m)) ** 2
+        # the fit replaces a track's scale once its standard deviation is below this
+        self._cone_variance = 0.015 ** 2
         self._tracks: list[_TrackState] = []
         self._frame = 0
         self._next_id = 1
@@ -864,9 +907,14 @@ class AzimuthTracker:
         variances = [self._lateral_variance(theta, s) for theta, s in zip(lateral, strength)]
         # candidates per measurement: front psi + theta, back psi + pi - theta
         candidates = [(head_yaw + theta, head_yaw + math.pi - theta) for theta in lateral]
-        assigned = self._associate(candidates, variances)
+        per_track = [self._candidates(track.cone, lateral, variances, head_yaw, candidates)
+                     for track in self._tracks]
+        assigned = self._associate(per_track)
         for t, m in assigned:
-            self._correct(self._tracks[t], candidates[m], variances[m])
+            track = self._tracks[t]
+            track_candidates, track_variances = per_track[t]
+            weight = self._correct(track, track_candidates[m], track_variances[m])
+            self._fit_cone(track, lateral[m], variances[m], head_yaw, weight)
         unassigned = sorted(set(range(len(lateral))) - {m for _, m in assigned},
                             key=lambda m: -strength[m])
         for m in unassigned:
@@ -877,15 +925,87 @@ class AzimuthTracker:
         self._manage()
         return self.tracks()
 
-    def _associate(self, candidates: list[tuple[float, float]],
-                   variances: list[float]) -> list[tuple[int, int]]:
-        n_tracks, n_meas = len(self._tracks), len(candidates)
+    def _candidates(self, cone: float, lateral: list[float], variances: list[float],
+                    head_yaw: float, horizontal: list[tuple[float, float]]):
+        """A track's (front, back) candidates and their variances for this frame's lateral
+        angles, on the cone of confusion of its elevation: a lateral angle ``theta`` is the
+        azimuth ``asin(sin(theta) / cone)`` relative to the head (90° at and beyond the
+        cone's edge), its variance scaled by that function's slope."""
+        if cone >= 1.0:
+            return horizontal, variances
+        out, scaled = [], []
+        cap = self._max_sigma * self._max_sigma
+        for theta, variance in zip(lateral, variances):
+            s = math.sin(theta) / cone
+            if abs(s) >= 1.0:
+                relative, variance = math.copysign(0.5 * math.pi, s), cap
+            else:
+                relative = math.asin(s)
+                slope = math.cos(theta) / (cone * math.cos(relative))
+                variance = min(variance * slope * slope, cap)
+            out.append((head_yaw + relative, head_yaw + math.pi - relative))
+            scaled.append(variance)
+        return out, scaled
+
+    def _fit_cone(self, track: _TrackState, theta: float, variance: float, head_yaw: float,
+                  weight: float) -> None:
+        """Refit a track's cone scale ``cos(e)`` to its measurements.
+
+        A still source at azimuth ``a`` and elevation ``e`` gives ``sin(theta) = cos(e)
+        sin(a - psi) = A cos(psi) + B sin(psi)`` at head yaw ``psi``, with ``(A, B) =
+        cos(e) (sin a, -cos a)``: linear in ``(A, B)``, so weighted least squares (weights
+        ``1 / var(sin theta)`` times the probability that the measurement is the source's,
+        forgotten with ``elevation_memory_s``) fit it, and ``cos(e) = |(A, B)|``. While the
+        head keeps still every measurement constrains the same combination and the scale is
+        not observable; the fit replaces the track's scale only once its standard deviation
+        is below 0.015 (the yaw has spread enough). When the scale changes, the track's
+        hypotheses move with this measurement's reading on the new cone (the lateral angles
+        heard so far were placed on the old one).
+        """
+        if self.config.max_elevation == 0.0:
+            return
+        leak = self._cone_leak
+        sin_theta, cos_theta = math.sin(theta), math.cos(theta)
+        w = weight * self._cone_unit / max(cos_theta * cos_theta * variance, 1e-12)
+        c, k = math.cos(head_yaw), math.sin(head_yaw)
+        f = track.fit
+        f[0] = leak * f[0] + w * c * c
+        f[1] = leak * f[1] + w * c * k
+        f[2] = leak * f[2] + w * k * k
+        f[3] = leak * f[3] + w * sin_theta * c
+        f[4] = leak * f[4] + w * sin_theta * k
+        m11, m12, m22 = f[0], f[1], f[2]
+        det = m11 * m22 - m12 * m12
+        if det <= 1e-12 * (m11 + m22) ** 2:
+            return                                  # one yaw only: the scale is not seen
+        a, b = (m22 * f[3] - m12 * f[4]) / det, (m11 * f[4] - m12 * f[3]) / det
+        scale = math.hypot(a, b)
+        if scale == 0.0:
+            return
+        # the variance of |(A, B)|: u' Cov u, Cov = unit variance x inverse normal matrix
+        ua, ub = a / scale, b / scale
+        variance = self._cone_unit * (m22 * ua * ua - 2.0 * m12 * ua * ub + m11 * ub * ub) / det
+        if variance > self._cone_variance:
+            return                                  # the turns so far do not show it
+        cone = min(1.0, max(self._min_cone, scale))
+        if cone != track.cone and abs(sin_theta) < cone and abs(sin_theta) < track.cone:
+            # this measurement read on the new cone: the hypotheses move with it
+            shift = math.asin(sin_theta / cone) - math.asin(sin_theta / track.cone)
+            for hypothesis in track.hypotheses:
+                front = abs(bm.wrap_angle_float(hypothesis.kf.x.item(0) - head_yaw)) <= 0.5 * math.pi
+                hypothesis.kf.x[0, 0] = bm.wrap_angle_float(
+                    hypothesis.kf.x.item(0) + (shift if front else -shift))
+        track.cone = cone
+
+    def _associate(self, per_track) -> list[tuple[int, int]]:
+        n_tracks = len(self._tracks)
+        n_meas = len(per_track[0][0]) if n_tracks else 0
         if n_tracks == 0 or n_meas == 0:
             return []
         gate2 = self.config.gate**2
         wrap = bm.wrap_angle_float
         cost = []
-        for track in self._tracks:
+        for track, (candidates, variances) in zip(self._tracks, per_track):
             row = [math.inf] * n_meas
             for hypothesis in track.hypotheses:
                 azimuth, p00 = hypothesis.kf.x.item(0), hypothesis.kf.P.item(0)
@@ -899,13 +1019,18 @@ class AzimuthTracker:
         return gated_assignment(cost, gate2)
 
     def _correct(self, track: _TrackState, candidates: tuple[float, float],
-                 variance: float) -> None:
+                 variance: float) -> float:
+        """Update a track with one measurement; returns the probability that it is the
+        reported side's source (its data-association weight)."""
+        reported = 1.0
         for h, hypothesis in enumerate(track.hypotheses):
             kf = hypothesis.kf
             azimuth, p00 = kf.x.item(0), kf.P.item(0)
             innovation = self._innovation(azimuth, candidates)
             S = p00 + variance
             score, weight = self._score(innovation, S)
+            if h == 0:
+                reported = weight
             hypothesis.log_likelihood = self._leak * hypothesis.log_likelihood + score
             if h and track.resolved:
                 continue  # the other side of a settled track is placed anew below
@@ -933,6 +1058,7 @@ class AzimuthTracker:
         track.hits += 1
         track.last_update_frame = self._frame
         track.active = True
+        return reported
 
     def _manage(self) -> None:
         cfg = self.config
@@ -973,7 +1099,8 @@ class AzimuthTracker:
                              age_s=(self._frame - track.born_frame) * dt,
                              silent_s=(self._frame - track.last_update_frame) * dt,
                              mirror_world=(bm.wrap_angle_float(track.hypotheses[1].kf.x.item(0))
-                                           if not track.resolved else math.nan)))
+                                           if not track.resolved else math.nan),
+                             elevation=math.acos(track.cone)))
         return tuple(out)
 
 

@@ -171,6 +171,35 @@ def test_cues_heard_during_a_head_turn_point_at_the_source():
     assert abs(frame.tracks[0].azimuth_world_deg - 60.0) < 1.5
 
 
+@pytest.mark.parametrize("max_elevation_deg, n_tracks", [(35.0, 1), (0.0, 2)])
+def test_a_source_below_the_ears_is_followed_through_a_turn(max_elevation_deg, n_tracks):
+    # Burning papers on the floor 2 m away, 0.7 m below the ears (19°), behind the robot at
+    # -100°; the head, at 50°, turns to it at 345°/s. Two ears hear the source on its cone
+    # of confusion, up to 19° nearer the median plane than it is, and by a different
+    # amount as the head turns. Fitting each track's cone, one track follows it through the
+    # turn; taking every source in the ears' plane, the track drifts off during the turn
+    # and a second one is born at the source.
+    rng = np.random.default_rng(3)
+    renderer = BinauralRenderer(1, BinauralConfig(snr_db=20.0), rng.spawn(1)[0])
+    source = make_source("noise", FS, 70.0, rng.spawn(1)[0])
+    a = math.radians(-100.0)
+    position = np.array([[2.0 * math.cos(a), 2.0 * math.sin(a), -0.7]])
+    expert = LocalisationExpert(tracker=TrackerConfig(max_elevation=math.radians(max_elevation_deg)))
+    yaw = [50.0 - min(150.0, max(0.0, (k - 50) * 6.9)) for k in range(100)]
+    azimuths = []
+    for k in range(100):
+        mics, rotation = yaw_head_pose(math.radians(yaw[k]))
+        ears = renderer.render_frame(source.next_frame(N)[None], position, mics, rotation)
+        tracks = expert.process(ears, math.radians(0.5 * (yaw[k] + yaw[max(k - 1, 0)]))).tracks
+        azimuths.append(tracks[0].azimuth_world_deg if tracks else math.nan)
+    assert len(tracks) == n_tracks
+    if n_tracks == 1:
+        assert tracks[0].front_back_resolved
+        # within 2° of the source from 0.16 s into the turn (a fifth of it) on
+        assert max(abs(azimuths[k] + 100.0) for k in range(58, 100)) < 2.0
+        assert abs(math.degrees(tracks[0].elevation) - 19.3) < 3.0
+
+
 def test_wrap_around_at_180_degrees():
     tracks = run([179.0], frames=40, yaw_of=turn)[-1].tracks
     assert len(tracks) == 1
