@@ -461,7 +461,14 @@ class CoSimulation:
 
     def _observations(self, tracks, slots, audio, visual) -> Observations:
         """DWmod's input: per slot, the track's azimuth, labels and whether each expert had
-        an input for it (a sounding source; a detection in the image), as GEPE gives them."""
+        an input for it (a sounding source; a detection in the image), as GEPE gives them.
+
+        An object is present while it is perceived: heard (a measurement within the
+        activity hangover) or seen. A track kept through a silence out of view stays an
+        object of the environment, with its category, but cannot hold or take the focus,
+        as at the label level an object does not outside its presence. (Traced: the old
+        track of a source the head had turned to kept the focus, at full weight, for 0.6 s
+        after the cues had moved to a new track of the same source.)"""
         J, M = self.config.n_slots, self.scenario.n_modalities
         azimuth = np.zeros((1, J))
         labels = np.zeros((1, J, M), dtype=np.int64)
@@ -477,10 +484,11 @@ class CoSimulation:
             if self._visual_m is not None:
                 labels[0, slot, self._visual_m] = visual[0][k]
                 sensed[0, slot, self._visual_m] = visual[1][k]
-            present[0, slot] = True
             # Sound activity with a hangover, as voice-activity detectors have: a talker's
             # syllables are one sound, not an onset each.
             active[0, slot] = track.silent_s <= self.config.activity_hangover_s
+            present[0, slot] = active[0, slot] or bool(visual[1][k])
+        sensed &= present[..., None]          # no expert input for an object not perceived
         return Observations(azimuth=azimuth, labels=labels, present=present, active=active,
                             sensed=sensed)
 

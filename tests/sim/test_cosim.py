@@ -76,6 +76,27 @@ def test_the_model_is_told_which_expert_had_an_input_for_each_track(short):
     assert not sensed[:5, :, 1].any()                            # not seen at rest (0°)
 
 
+def test_an_object_is_present_while_heard_or_seen(short):
+    # A track kept through a silence out of view is still an object of the environment,
+    # but not present: it cannot hold the focus, as a label-level object outside its
+    # presence cannot.
+    sim = CoSimulation(short, CosimConfig(camera_every=5), np.random.SeedSequence(0))
+    try:
+        hangover = sim.config.activity_hangover_s
+        tracks = [Track(id=k + 1, azimuth_world=0.5 * k, variance=1e-4, rate=0.0, active=False,
+                        front_back_resolved=True, age_s=3.0, silent_s=silent)
+                  for k, silent in enumerate([0.0, hangover + 0.02, hangover + 0.02])]
+        n = len(tracks)
+        audio = (np.ones(n, dtype=np.int64), np.ones(n, dtype=bool))
+        visual = (np.array([0, 0, 1]), np.array([False, False, True]))
+        obs = sim._observations(tracks, np.arange(n), audio, visual)
+    finally:
+        sim.close()
+    assert obs.present[0, :n].tolist() == [True, False, True]   # heard; neither; seen
+    assert obs.active[0, :n].tolist() == [True, False, False]
+    assert not obs.sensed[0, 1].any()
+
+
 def test_same_seed_same_run(short):
     a = play(short, seed=4, frames=50, error_rate=0.4)
     b = play(short, seed=4, frames=50, error_rate=0.4)
