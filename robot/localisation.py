@@ -785,10 +785,9 @@ class AzimuthTracker:
     elevation ``e`` (``r = theta`` in the ears' plane); each hypothesis is updated with the
     candidate nearer to its prediction, the innovation wrapped to ``[-pi, pi)``. The
     measurement variance follows from the ITD noise through the slope of Woodworth's
-    formula, ``sigma_theta = sigma_ITD / ((a/c)(1 + cos theta))``, carried through ``r``,
-    plus what the uncertainty of ``cos(e)`` adds (large near the interaural axis until a
-    turn has fitted it). ``cos(e)`` is fitted per track by weighted least squares from the
-    turns (:meth:`_fit_cone`).
+    formula, ``sigma_theta = sigma_ITD / ((a/c)(1 + cos theta))``, carried through ``r``.
+    ``cos(e)`` is fitted per track by weighted least squares from the turns
+    (:meth:`_fit_cone`); 1 until a turn shows it.
 
     References
     ----------

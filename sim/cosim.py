@@ -16,7 +16,7 @@ data flows, one object per stage:
    (:class:`robot.vision.VisualLabelExpert`); between renders a track keeps its last
    visual label;
 6. **objects** — tracks become DWmod's object slots: a slot per track, a new object at
-   track birth (:class:`TrackSlots`);
+   track birth (:class:`TrackSlots`), present while its track is heard or seen;
 7. **model** — DWmod's motor order, a world azimuth (:class:`dwmod.DynamicWeighting`);
 8. **joints** — the order becomes the neck yaw target, reached under the head's velocity
    limit during the next frame's physics.
@@ -85,7 +85,8 @@ class CosimConfig:
         continues that track's object (see :class:`TrackSlots`).
     activity_hangover_s : float
         A track counts as sounding until this long after its last measurement, s (for
-        the sound onsets the reflex strategy reacts to).
+        the sound onsets the reflex strategy reacts to); an object is present to the
+        model while its track sounds or the camera sees it.
     keep_audio : bool
         Keep the ear signals of the run (for the WAV file).
     keep_images : bool
