@@ -908,7 +908,7 @@ class AzimuthTracker:
         candidates = [(head_yaw + theta, head_yaw + math.pi - theta) for theta in lateral]
         per_track = [self._candidates(track.cone, lateral, variances, head_yaw, candidates)
                      for track in self._tracks]
-        assigned = self._associate(per_track)
+        assigned = self._associate(per_track, len(lateral))
         for t, m in assigned:
             track = self._tracks[t]
             track_candidates, track_variances = per_track[t]
@@ -996,10 +996,10 @@ class AzimuthTracker:
                     hypothesis.kf.x.item(0) + (shift if front else -shift))
         track.cone = cone
 
-    def _associate(self, per_track) -> list[tuple[int, int]]:
-        n_tracks = len(self._tracks)
-        n_meas = len(per_track[0][0]) if n_tracks else 0
-        if n_tracks == 0 or n_meas == 0:
+    def _associate(self, per_track, n_meas: int) -> list[tuple[int, int]]:
+        """Global-nearest-neighbour assignment of the ``n_meas`` measurements to tracks,
+        each track scored on its own candidates (``per_track``, from :meth:`_candidates`)."""
+        if not self._tracks or n_meas == 0:
             return []
         gate2 = self.config.gate**2
         wrap = bm.wrap_angle_float
