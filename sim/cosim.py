@@ -148,6 +148,10 @@ class FrameRecord:
     true_azimuth : np.ndarray
         World azimuth of every scenario object from the head, rad, NaN when absent,
         ``(n_objects,)``.
+    emitting : np.ndarray of bool
+        Which scenario objects' sources sounded in this frame (ground truth, ``(n_objects,)``):
+        present, their audio label not empty, and not in a pause of their sound (a frame
+        of exact silence, such as a talker between phrases).
     """
 
     frame: int
@@ -159,6 +163,7 @@ class FrameRecord:
     triggered: bool
     tracks: tuple
     true_azimuth: np.ndarray
+    emitting: np.ndarray
 
 
 class SoundScene:
@@ -413,7 +418,8 @@ class CoSimulation:
                            focus_track=focus_track,
                            focus_object=focus_object, triggered=bool(order.triggered[0]),
                            tracks=tuple(records),
-                           true_azimuth=np.where(truth.present, truth.azimuth_world, np.nan))
+                           true_azimuth=np.where(truth.present, truth.azimuth_world, np.nan),
+                           emitting=sounding & signals.any(axis=1))
 
     # ------------------------------------------------------------------ stages
     def _followed_objects(self, azimuths: np.ndarray, mirrors: np.ndarray, truth,

@@ -68,6 +68,7 @@ class RunResult:
     interrupted: bool = False
     audio: np.ndarray | None = None   # (2, n) float32
     images: list | None = None        # [(frame, rgb)]
+    emitting: np.ndarray | None = None  # (T, n_objects) bool, FrameRecord.emitting
 
 
 def simulate_run(task: tuple) -> RunResult:
@@ -92,6 +93,7 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
     focus_object = np.zeros(T, dtype=np.int64)
     triggered = np.zeros(T, dtype=bool)
     true_azimuth = np.full((T, scenario.n_objects), np.nan)
+    emitting = np.zeros((T, scenario.n_objects), dtype=bool)
     attended = np.full(T, np.nan)
     labels = [m.labels for m in scenario.modalities]
     audio_m = scenario.audio_index
@@ -109,6 +111,7 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
             focus_slot[n], focus_track[n] = r.focus_slot, r.focus_track
             focus_object[n], triggered[n] = r.focus_object, r.triggered
             true_azimuth[n] = r.true_azimuth
+            emitting[n] = r.emitting
             tracks = []
             for track_id, azimuth, active, a, v, w, obj in r.tracks:
                 if track_id == r.focus_track:
@@ -136,7 +139,7 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
                      triggered[cut], true_azimuth[cut], attended[cut], log.getvalue(),
                      {k: (np.frombuffer(f, dtype=np.int32), np.frombuffer(v)) for k, (f, v) in history.items()},
                      wall,
-                     interrupted, audio, images)
+                     interrupted, audio, images, emitting[cut])
 
 
 # ------------------------------------------------------------------ metrics
@@ -283,12 +286,43 @@ def summarise_runs(scenario: Scenario, results: list[RunResult]) -> dict:
     }
 
 
-def label_level_twin(scenario: Scenario, strategies, seed: int, runs: int, model) -> dict:
-    """The same scenario, strategies and error rates at the label level (GEPE)."""
+def heard_activity(emitting: np.ndarray, frame_s: float, hangover_s: float) -> np.ndarray:
+    """Sound activity with the co-simulation's hangover: on while the source sounded within
+    the last ``hangover_s`` (a track is active while ``Track.silent_s <= hangover_s``).
+
+    Parameters
+    ----------
+    emitting : np.ndarray of bool
+        Whether each source sounded, frames on axis -2: ``(..., n_frames, n_objects)``.
+    frame_s, hangover_s : float
+        Frame length and hangover, s.
+
+    Returns
+    -------
+    np.ndarray of bool
+        Same shape as ``emitting``.
+    """
+    emitting = np.asarray(emitting, dtype=bool)
+    T = emitting.shape[-2]
+    frames = np.arange(T).reshape(T, 1)
+    last = np.maximum.accumulate(np.where(emitting, frames, -T - 1), axis=-2)
+    return (last >= 0) & ((frames - last) * frame_s <= hangover_s)
+
+
+def label_level_twin(scenario: Scenario, strategies, seed: int, runs: int, model,
+                     sound_activity: np.ndarray | None = None) -> dict:
+    """The same scenario, strategies and error rates at the label level (GEPE).
+
+    ``sound_activity`` (``(runs, n_frames, n_objects)`` bool), when given, is each run's
+    sound activity as the co-simulation heard it (see :func:`heard_activity`), so that the
+    twin's sounds pause where the co-simulation's did and the reflex strategy meets the
+    same onsets; its labels follow the scenario either way.
+    """
     from sim.gepe import run_seeds, simulate
 
     twin = {}
-    label = simulate(scenario, strategies, run_seeds(seed, runs), config=model)
+    label = simulate(scenario, strategies, run_seeds(seed, runs), config=model,
+                     sound_activity=sound_activity)
     for name, run in label.items():
         true_azimuth = np.broadcast_to(scenario.azimuths, (scenario.n_frames, scenario.n_objects))
         results = []
@@ -420,7 +454,12 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
     by_strategy = {name: [r for r in results if r.strategy == name] for name in strategies}
     stats = {name: summarise_runs(scenario, runs) for name, runs in by_strategy.items() if runs}
     complete = not interrupted
-    twin = label_level_twin(scenario, strategies, args.seed, args.runs, model) if complete else {}
+    twin = {}
+    if complete:
+        # every strategy runs on the same seeds, so its sources sounded alike
+        emitting = np.stack([r.emitting for r in by_strategy[strategies[0]]])
+        activity = heard_activity(emitting, scenario.frame_s, config.activity_hangover_s)
+        twin = label_level_twin(scenario, strategies, args.seed, args.runs, model, activity)
     frames = sum(r.yaw.size for r in results)
     wall = sum(r.wall_s for r in results)
     metrics = {

@@ -54,9 +54,16 @@ class LabelGenerator:
         Whether the experts also err when their true output is the empty label (an
         out-of-view object, a silent one). Default False: an expert with no input reports
         nothing, and Eq. (11) applies to the labels it does produce.
+    sound_activity : np.ndarray of bool, optional
+        Whether each object's sound is on, ``(n_frames, n_objects, n_runs)``: the sound
+        activity whose onsets the reflex strategy reacts to (``Observations.active``).
+        Default: on whenever the object's true audio label is not empty, so a sound has one
+        onset per labelled stretch. A sound with pauses (a talker between phrases) is
+        given here; its labels still follow the scenario.
     """
 
-    def __init__(self, scenario: Scenario, seeds, corrupt_empty: bool = False):
+    def __init__(self, scenario: Scenario, seeds, corrupt_empty: bool = False,
+                 sound_activity: np.ndarray | None = None):
         self.scenario = scenario
         seeds = list(seeds)
         self.n_runs = B = len(seeds)
@@ -78,6 +85,13 @@ class LabelGenerator:
             self._present[..., None] & self._sensed_seen[..., sound, None], (T, J, B))
         self._active_hidden = np.broadcast_to(
             self._present[..., None] & (hidden[..., sound, None] != 0), (T, J, B))
+        if sound_activity is not None:
+            on = np.asarray(sound_activity, dtype=bool)
+            if on.shape != (T, J, B):
+                raise ValueError(f"sound_activity must have shape (n_frames, n_objects, "
+                                 f"n_runs) = {(T, J, B)}, got {on.shape}")
+            self._active_seen = self._active_seen & on
+            self._active_hidden = self._active_hidden & on
         # One uniform per (frame, object, modality) and run, from the run's own stream.
         rate_seen, rate_hidden = self._rates_for(true), self._rates_for(hidden)
         seen = np.empty((B, T, J, M), dtype=np.int8)
@@ -201,7 +215,7 @@ class LabelRun:
 
 def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None = None,
              batch_size: int = 1000, corrupt_empty: bool = False,
-             progress=None) -> dict[str, LabelRun]:
+             progress=None, sound_activity: np.ndarray | None = None) -> dict[str, LabelRun]:
     """Run the label-level closed loop: generator → model → head → what is visible.
 
     Each strategy runs on the same draws (the same seeds), so strategies are compared on
@@ -221,6 +235,9 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
         See :class:`LabelGenerator`.
     progress : callable, optional
         Called with the number of frames just simulated (for a progress bar).
+    sound_activity : np.ndarray of bool, optional
+        Each run's sound activity, ``(n_runs, n_frames, n_objects)``; see
+        :class:`LabelGenerator`.
 
     Returns
     -------
@@ -232,13 +249,19 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
     n_runs, T = len(seeds), scenario.n_frames
+    if sound_activity is not None and np.shape(sound_activity) != (n_runs, T, scenario.n_objects):
+        raise ValueError(f"sound_activity must have shape (n_runs, n_frames, n_objects) = "
+                         f"{(n_runs, T, scenario.n_objects)}, got {np.shape(sound_activity)}")
     runs = {name: LabelRun(focus=np.empty((n_runs, T), dtype=np.int8),
                            yaw=np.empty((n_runs, T), dtype=np.float32)) for name in names}
     label_counts = [len(m.labels) for m in scenario.modalities]
     for start in range(0, n_runs, batch_size):
         batch = seeds[start:start + batch_size]
         rows = slice(start, start + len(batch))
-        generator = LabelGenerator(scenario, batch, corrupt_empty=corrupt_empty)
+        activity = (None if sound_activity is None
+                    else np.moveaxis(np.asarray(sound_activity, dtype=bool)[rows], 0, -1))
+        generator = LabelGenerator(scenario, batch, corrupt_empty=corrupt_empty,
+                                   sound_activity=activity)
         for name in names:
             model = DynamicWeighting(label_counts, scenario.n_objects, len(batch), name,
                                      config, rest_azimuth=scenario.rest_azimuth)

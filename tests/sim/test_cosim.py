@@ -12,6 +12,7 @@ import yaml
 from sim.cli import main
 from robot.localisation import Track
 from sim.cosim import CoSimulation, CosimConfig, TrackSlots, mirror_images
+from sim.cosim_run import heard_activity
 from sim.scenario import parse_scenario
 
 SHORT = {
@@ -95,6 +96,24 @@ def test_an_object_is_present_while_heard_or_seen(short):
     assert obs.present[0, :n].tolist() == [True, False, True]   # heard; neither; seen
     assert obs.active[0, :n].tolist() == [True, False, False]
     assert not obs.sensed[0, 1].any()
+
+
+def test_a_talker_is_silent_between_phrases_and_heard_with_a_hangover(short):
+    # Speech starts with a pause (0.15-0.6 s) and has more between phrases: the ground
+    # truth logs them, and the label-level twin hears them through the same hangover as
+    # the co-simulation's tracks.
+    emitting = np.array([r.emitting for r in play(short, frames=120)])
+    talker, other = emitting[:, 0], emitting[:, 1]
+    assert not talker[:7].any() and talker.any()
+    assert not other[:60].any() and other[60:].any()   # o2 is present from frame 60
+    heard = heard_activity(emitting, short.frame_s, 0.1)
+    assert (heard >= emitting).all()
+    # off once 0.1 s (5 frames) have passed since the source last sounded
+    quiet = np.flatnonzero(~talker[8:]) + 8
+    for n in quiet:
+        last = np.flatnonzero(talker[:n + 1])
+        gap = n - last[-1] if last.size else n + 1
+        assert heard[n, 0] == (last.size > 0 and gap * short.frame_s <= 0.1)
 
 
 def test_same_seed_same_run(short):

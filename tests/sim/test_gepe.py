@@ -140,6 +140,26 @@ def test_summary_counts_moves_and_time_on_target(fire):
     assert result["latency_frames_mean"] == 0.0
 
 
+def test_a_pause_in_a_sound_gives_the_reflex_another_onset():
+    # o1 talks from frame 0 and o2 crackles from frame 10; with o1 silent over frames
+    # 20-29 its sound starts again at 30, and the reflex turns back to it.
+    scenario = small()
+    pause = np.ones((1, 50, 2), dtype=bool)
+    pause[0, 20:30, 0] = False
+    plain = simulate(scenario, "reflex", run_seeds(0, 1))["reflex"].focus[0]
+    paused = simulate(scenario, "reflex", run_seeds(0, 1), sound_activity=pause)["reflex"].focus[0]
+    assert count_moves(plain) == 2 and plain[-1] == 1
+    assert count_moves(paused) == 3 and paused[-1] == 0 and paused[29] == 1
+    # the pause changes what the reflex hears, not the labels the experts give
+    seeds = run_seeds(0, 1)
+    a = LabelGenerator(scenario, seeds).observe(25, np.zeros(1))
+    b = LabelGenerator(scenario, seeds, sound_activity=np.moveaxis(pause, 0, -1)).observe(25, np.zeros(1))
+    np.testing.assert_array_equal(a.labels, b.labels)
+    assert a.active[0].tolist() == [True, True] and b.active[0].tolist() == [False, True]
+    with pytest.raises(ValueError, match="sound_activity must have shape"):
+        simulate(scenario, "reflex", run_seeds(0, 2), sound_activity=pause)
+
+
 @pytest.mark.slow
 def test_paper_direction_of_effect_at_40_percent(fire):
     """The paper's claim at ε = 0.4 over 1000 runs: the dynamic weighting moves the head far
