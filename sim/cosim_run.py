@@ -11,7 +11,7 @@ so far, complete, with ``"interrupted": true`` in ``metrics.json``):
 - ``metrics.json``: per strategy, head movements (mean, population variance), time on
   target, latency, fire turns within 1 s, localisation error of the attended object before
   and after the head turns to it; the real-time factor; the same scenario at the label
-  level for comparison;
+  level for comparison, its sounds pausing where each run's did;
 - ``head_yaw_<strategy>.png`` (run 0: head yaw over the objects' true azimuths),
   ``focus_timeline.png`` (mean focused object over runs, as the paper's Fig. 5);
 - ``audio_<strategy>.wav`` (run 0's ears, 16-bit, left channel first);
@@ -469,6 +469,8 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
         "variance": "population (ddof=0) over runs",
         "facing_tolerance_deg": math.degrees(FACING_TOLERANCE),
         "model": asdict(model), "strategies": stats, "label_level": twin,
+        "label_level_sound_activity": ("each co-simulation run's sources, with the tracks' "
+                                       f"{config.activity_hangover_s:g} s activity hangover"),
         "realtime_factor": frames * scenario.frame_s / wall if wall > 0 else None,
     }
     header = ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot", "focus_track",
