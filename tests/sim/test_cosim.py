@@ -254,6 +254,7 @@ def test_cli_outputs(tmp_path, short_file, capsys):
         assert {"mean_moves", "var_moves", "on_target_fraction", "fire_turn_within_1s_rate",
                 "attended_error_before_deg", "attended_error_after_deg"} <= set(metrics["strategies"][name])
         assert set(metrics["label_level"][name]) >= {"mean_moves", "on_target_fraction"}
+    assert "0.3 s activity hangover" in metrics["label_level_sound_activity"]
     assert metrics["realtime_factor"] > 0 and metrics["interrupted"] is False
     rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
     assert rows[0][:6] == ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot"]
