@@ -7,7 +7,7 @@ depend on how many there are. Written to ``--out`` (atomically; on Ctrl-C, what 
 so far, complete, with ``"interrupted": true`` in ``metrics.json``):
 
 - ``log_<strategy>.csv``: one row per run and frame (head yaw, motor order, focus, tracks
-  with their labels and weights, ground-truth azimuths);
+  with their labels and weights, ground-truth azimuths, which sources sounded);
 - ``metrics.json``: per strategy, head movements (mean, population variance), time on
   target, latency, fire turns within 1 s, localisation error of the attended object before
   and after the head turns to it; the real-time factor; the same scenario at the label
@@ -125,7 +125,8 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
             writer.writerow([run, n, f"{n * scenario.frame_s:.2f}", f"{math.degrees(r.head_yaw):.2f}",
                          f"{math.degrees(r.motor):.2f}", r.focus_slot, r.focus_track, r.focus_object,
                          int(r.triggered), " ".join(tracks),
-                         *(f"{math.degrees(a):.2f}" if np.isfinite(a) else "" for a in r.true_azimuth)])
+                         *(f"{math.degrees(a):.2f}" if np.isfinite(a) else "" for a in r.true_azimuth),
+                         *(int(e) for e in r.emitting)])
             n_done = n + 1
     except KeyboardInterrupt:
         interrupted = True
@@ -476,7 +477,8 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
     header = ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot", "focus_track",
               "focus_object", "triggered",
               "tracks (id:azimuth_deg:active:audio:visual:weight:object)",
-              *(f"true_azimuth_o{o.id}_deg" for o in scenario.objects)]
+              *(f"true_azimuth_o{o.id}_deg" for o in scenario.objects),
+              *(f"sounding_o{o.id}" for o in scenario.objects)]
     with OutputDir(args.out) as out:
         for name, runs in by_strategy.items():
             text = io.StringIO()

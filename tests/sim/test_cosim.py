@@ -258,7 +258,10 @@ def test_cli_outputs(tmp_path, short_file, capsys):
     assert metrics["realtime_factor"] > 0 and metrics["interrupted"] is False
     rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
     assert rows[0][:6] == ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot"]
+    assert rows[0][-2:] == ["sounding_o1", "sounding_o2"]
     assert len(rows) == 1 + 120
+    sounding = np.array([[int(v) for v in row[-2:]] for row in rows[1:]])
+    assert sounding[:60, 1].sum() == 0 and sounding[60:, 1].any()   # o2 from frame 60
     assert (out / "video.mp4").stat().st_size > 10_000
 
 
