@@ -280,11 +280,22 @@ def summarise_runs(scenario: Scenario, results: list[RunResult]) -> dict:
         "latency_s_mean": float(np.nanmean(latency)) if np.isfinite(latency).any() else None,
         "missed_event_fraction": float(np.mean(~np.isfinite(latency))) if latency.size else 0.0,
         "fire_turn_within_1s_rate": float(np.mean(fire)) if fire else None,
+        "fire_ignitions": len(fire),
+        "fire_turn_within_1s_ci95": proportion_interval(sum(fire), len(fire)) if fire else None,
         "attended_error_before_deg": deg(before),
         "attended_error_after_deg": deg(after),
         "attended_turns": len(before),
         "realtime_factor": float(np.mean([m["realtime_factor"] for m in per_run])),
     }
+
+
+def proportion_interval(successes: int, trials: int, confidence: float = 0.95) -> list[float]:
+    """Wilson score interval of a rate, ``[low, high]``: how far a rate measured on a few
+    dozen runs can be from the rate itself (38 of 50 gives 0.63-0.86)."""
+    from scipy.stats import binomtest
+
+    ci = binomtest(int(successes), int(trials)).proportion_ci(confidence, method="wilson")
+    return [float(ci.low), float(ci.high)]
 
 
 def heard_activity(emitting: np.ndarray, frame_s: float, hangover_s: float) -> np.ndarray:
@@ -524,6 +535,14 @@ def format_table(metrics: dict, elapsed: float) -> str:
             lines.append(f"{'':<9}{'label':<7}{t['mean_moves']:>9.2f}{t['var_moves']:>11.2f}"
                          f"{t['on_target_fraction']:>11.3f}{f(t['latency_s_mean'], '.2f'):>11}"
                          f"{f(t['fire_turn_within_1s_rate'], '.2f'):>9}")
+    with_fire = {name: s for name, s in metrics["strategies"].items()
+                 if s.get("fire_turn_within_1s_ci95")}
+    counts = {s["fire_ignitions"] for s in with_fire.values()}
+    if with_fire:
+        over = f" over {counts.pop()} ignitions" if len(counts) == 1 else ""
+        lines.append(f"fire<1s, 95 % Wilson interval{over}: " + ", ".join(
+            f"{name} {s['fire_turn_within_1s_ci95'][0]:.2f}-{s['fire_turn_within_1s_ci95'][1]:.2f}"
+            + ("" if over else f" ({s['fire_ignitions']})") for name, s in with_fire.items()))
     lines.append(f"moves: turns of the motor order by more than "
                  f"{metrics['facing_tolerance_deg']:.0f}°; variance: population; facing: "
                  f"within {metrics['facing_tolerance_deg']:.0f}°; errors: localisation of the "

@@ -3,17 +3,19 @@
 import csv
 import json
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 import yaml
 
-from sim.cli import main
 from robot.localisation import Track
-from sim.cosim import CoSimulation, CosimConfig, TrackSlots, mirror_images
-from sim.cosim_run import heard_activity
-from sim.scenario import parse_scenario
+from sim.cli import main
+from sim.cosim import CosimConfig, CoSimulation, TrackSlots, mirror_images
+from sim.cosim_run import (RunResult, format_table, heard_activity, proportion_interval,
+                            summarise_runs)
+from sim.scenario import load_scenario, parse_scenario
 
 SHORT = {
     "name": "short", "n_frames": 120,
@@ -341,3 +343,30 @@ def test_a_body_sets_its_own_sound_level_and_a_bad_one_is_named(tmp_path):
     raw["objects"][0]["body"] = {"levels_db_spl": {"talking": 400}}
     with pytest.raises(InputError, match=r"objects\[0\]\.body\.levels_db_spl\.talking: must be <= 140"):
         parse_scenario(raw, "short.yaml")
+
+
+def test_the_fire_rate_comes_with_its_interval():
+    # 50 runs measure a rate to about ±0.1: the statistics say how far, as the table does.
+    fire = load_scenario(Path(__file__).resolve().parents[2] / "data" / "scenarios" / "fire.yaml")
+    T, J = fire.n_frames, fire.n_objects
+    truth = np.broadcast_to(fire.azimuths, (T, J)).astype(float)
+    k = next(i for i, o in enumerate(fire.objects) if o.name == "fire")
+    onset = fire.objects[k].present[0]
+
+    def run(r, faced_after_s):
+        yaw = np.zeros(T)
+        yaw[onset + round(faced_after_s / fire.frame_s):] = fire.azimuths[k]
+        none = np.full(T, -1)
+        return RunResult("dynamic", r, yaw, yaw, none, none, np.zeros(T, np.int64),
+                         np.zeros(T, bool), truth, np.full(T, np.nan), "", {}, 1.0)
+
+    stats = summarise_runs(fire, [run(r, s) for r, s in enumerate([0.5, 0.9, 0.98, 1.5])])
+    assert stats["fire_turn_within_1s_rate"] == 0.75 and stats["fire_ignitions"] == 4
+    low, high = stats["fire_turn_within_1s_ci95"]
+    assert low < 0.75 < high and (low, high) == tuple(proportion_interval(3, 4))
+    assert [round(x, 3) for x in proportion_interval(38, 50)] == [0.626, 0.857]
+    table = format_table({"scenario": "fire", "runs": 4, "seed": 0, "camera_every": 1,
+                          "interrupted": False, "strategies": {"dynamic": stats},
+                          "label_level": {}, "facing_tolerance_deg": 10.0,
+                          "realtime_factor": 1.0}, 1.0)
+    assert f"interval over 4 ignitions: dynamic {low:.2f}-{high:.2f}" in table
