@@ -535,14 +535,15 @@ def format_table(metrics: dict, elapsed: float) -> str:
             lines.append(f"{'':<9}{'label':<7}{t['mean_moves']:>9.2f}{t['var_moves']:>11.2f}"
                          f"{t['on_target_fraction']:>11.3f}{f(t['latency_s_mean'], '.2f'):>11}"
                          f"{f(t['fire_turn_within_1s_rate'], '.2f'):>9}")
-    with_fire = {name: s for name, s in metrics["strategies"].items()
-                 if s.get("fire_turn_within_1s_ci95")}
-    counts = {s["fire_ignitions"] for s in with_fire.values()}
-    if with_fire:
-        over = f" over {counts.pop()} ignitions" if len(counts) == 1 else ""
-        lines.append(f"fire<1s, 95 % Wilson interval{over}: " + ", ".join(
-            f"{name} {s['fire_turn_within_1s_ci95'][0]:.2f}-{s['fire_turn_within_1s_ci95'][1]:.2f}"
-            + ("" if over else f" ({s['fire_ignitions']})") for name, s in with_fire.items()))
+    intervals = {name: (s["fire_turn_within_1s_ci95"], s["fire_ignitions"])
+                 for name, s in metrics["strategies"].items() if s.get("fire_turn_within_1s_ci95")}
+    if intervals:
+        counts = {count for _, count in intervals.values()}
+        same = len(counts) == 1
+        over = f" over {min(counts)} ignitions" if same else ""
+        lines.append(f"fire<1s, 95 % Wilson interval{over}: "
+                     + ", ".join(f"{name} {low:.2f}-{high:.2f}" + ("" if same else f" ({count})")
+                                 for name, ((low, high), count) in intervals.items()))
     lines.append(f"moves: turns of the motor order by more than "
                  f"{metrics['facing_tolerance_deg']:.0f}°; variance: population; facing: "
                  f"within {metrics['facing_tolerance_deg']:.0f}°; errors: localisation of the "

@@ -252,6 +252,8 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
     if sound_activity is not None and np.shape(sound_activity) != (n_runs, T, scenario.n_objects):
         raise ValueError(f"sound_activity must have shape (n_runs, n_frames, n_objects) = "
                          f"{(n_runs, T, scenario.n_objects)}, got {np.shape(sound_activity)}")
+    if sound_activity is not None:
+        sound_activity = np.asarray(sound_activity, dtype=bool)
     runs = {name: LabelRun(focus=np.empty((n_runs, T), dtype=np.int8),
                            yaw=np.empty((n_runs, T), dtype=np.float32)) for name in names}
     label_counts = [len(m.labels) for m in scenario.modalities]
@@ -259,7 +261,7 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
         batch = seeds[start:start + batch_size]
         rows = slice(start, start + len(batch))
         activity = (None if sound_activity is None
-                    else np.moveaxis(np.asarray(sound_activity, dtype=bool)[rows], 0, -1))
+                    else np.moveaxis(sound_activity[rows], 0, -1))
         generator = LabelGenerator(scenario, batch, corrupt_empty=corrupt_empty,
                                    sound_activity=activity)
         for name in names:
