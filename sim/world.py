@@ -355,8 +355,12 @@ class World:
 
         self.floor_id = surface([(-hx, -hy, 0), (hx, -hy, 0), (hx, hy, 0), (-hx, hy, 0)],
                                 (0, 0, 1), self.spec.floor_rgb)
-        c.createMultiBody(0.0, c.createCollisionShape(pybullet.GEOM_PLANE), -1, [x0, y0, 0.0],
-                          useMaximalCoordinates=True)
+        plane = c.createMultiBody(0.0, c.createCollisionShape(pybullet.GEOM_PLANE), -1,
+                                  [x0, y0, 0.0], useMaximalCoordinates=True)
+        if not self.egl:
+            # the tiny renderer draws a body without a visual shape as its collision shape,
+            # a chequered plane, which showed through the floor from some head poses
+            c.changeVisualShape(plane, -1, rgbaColor=[1.0, 1.0, 1.0, 0.0])
         self.wall_ids: list[int] = []
         if size_x == 0:
             return
