@@ -10,10 +10,12 @@ It prints, per 20 ms frame:
   ``World.step_frame`` (the same steps plus moving, showing/hiding and flickering the
   scene bodies);
 - rendering at 80×60, 160×120 and 320×240: ``World.render`` (camera pose, matrices,
-  ``getCameraImage``, RGB/depth/segmentation arrays), and side by side in the same run a
-  bare ``getCameraImage`` with the same view, projection and options, and one with
-  shadows on (which the world does not use: three times the cost), for reference.
-  Ratio = World.render / bare.
+  ``getCameraImage`` of the bodies, RGB/depth/segmentation arrays, and the room drawn
+  under them by :class:`sim.room.RoomBackdrop`); side by side in the same run, a bare
+  ``getCameraImage`` of the bodies alone with the same view, projection and options
+  (ratio = World.render / bare), and then, with the room added as six quads for the tiny
+  renderer to draw (as the world did before the backdrop), a bare ``getCameraImage`` of
+  the whole scene, and one with shadows on (which the world does not use), for reference.
 """
 
 from __future__ import annotations
@@ -62,41 +64,41 @@ def main() -> None:
     world.advance_to(round(args.time / scenario.frame_s))
     client = world.client
 
+    def bare(width, height, view, projection, **options):
+        return lambda: client.getCameraImage(
+            width, height, view, projection, lightDirection=camera.LIGHT_DIRECTION,
+            lightAmbientCoeff=camera.LIGHT_COEFFICIENTS[0],
+            lightDiffuseCoeff=camera.LIGHT_COEFFICIENTS[1],
+            lightSpecularCoeff=camera.LIGHT_COEFFICIENTS[2], renderer=pybullet.ER_TINY_RENDERER,
+            **{"shadow": 0, **options})
+
+    cases = []
+    for width, height in SIZES:
+        intrinsics = world.head.camera.with_resolution(width, height)
+        position, rotation = world.head.camera_pose_world()
+        view, projection = camera.view_matrix(position, rotation), intrinsics.projection_matrix()
+        calls = max(5, int(4000 / (width * height) * 60))
+        cases.append((f"{width}x{height}", calls, lambda i=intrinsics: world.render(i),
+                      bare(width, height, view, projection),
+                      bare(width, height, view, projection, shadow=1)))
+
+    def timed(functions, calls):
+        """Best of three interleaved rounds (so that drift hits all alike), ms per call."""
+        rounds = [[per_call_ms(f, calls, repeats=3) for f in functions] for _ in range(3)]
+        return [min(column) for column in zip(*rounds)]
+
+    rows = [[size, *timed([ours, bodies], calls)] for size, calls, ours, bodies, _ in cases]
+    world.backdrop.build_quads(client)  # from here on the tiny renderer draws the room too
+    for row, (_, calls, _, whole, shadows) in zip(rows, cases):
+        row += timed([whole, shadows], calls)
+
+    # physics last: it runs the world thousands of frames on, past the scene's end
     def bare_physics():
         for _ in range(world.physics_substeps):
             client.stepSimulation()
 
     physics_ms = per_call_ms(bare_physics, 400)
     frame_ms = per_call_ms(world.step_frame, 400)
-
-    rows = []
-    for width, height in SIZES:
-        intrinsics = world.head.camera.with_resolution(width, height)
-        position, rotation = world.head.camera_pose_world()
-        view, projection = camera.view_matrix(position, rotation), intrinsics.projection_matrix()
-
-        def bare_same_options():
-            client.getCameraImage(width, height, view, projection,
-                                  lightDirection=camera.LIGHT_DIRECTION,
-                                  lightAmbientCoeff=camera.LIGHT_COEFFICIENTS[0],
-                                  lightDiffuseCoeff=camera.LIGHT_COEFFICIENTS[1],
-                                  lightSpecularCoeff=camera.LIGHT_COEFFICIENTS[2],
-                                  shadow=0, renderer=pybullet.ER_TINY_RENDERER)
-
-        def bare_shadows():
-            client.getCameraImage(width, height, view, projection, shadow=1,
-                                  renderer=pybullet.ER_TINY_RENDERER)
-
-        def ours():
-            world.render(intrinsics)
-
-        calls = max(5, int(4000 / (width * height) * 60))
-        timings = {name: [] for name in ("ours", "bare", "shadows")}
-        for _ in range(3):  # interleaved, so that drift hits all three alike
-            timings["ours"].append(per_call_ms(ours, calls, repeats=3))
-            timings["bare"].append(per_call_ms(bare_same_options, calls, repeats=3))
-            timings["shadows"].append(per_call_ms(bare_shadows, calls, repeats=3))
-        rows.append((f"{width}x{height}", *(min(timings[k]) for k in ("ours", "bare", "shadows"))))
     world.close()
 
     print(f"scene: {args.scenario.name} at {args.time:g} s, {len(scenario.objects)} bodies, "
@@ -104,13 +106,14 @@ def main() -> None:
     print(f"physics per 20 ms frame: {world.physics_substeps} x stepSimulation "
           f"{physics_ms * 1e3:7.1f} us | World.step_frame {frame_ms * 1e3:7.1f} us")
     print()
-    print(f"{'render':>9} | {'World.render':>12} | {'bare, same':>10} | {'ratio':>5} | "
-          f"{'bare, shadows':>13}")
-    print(f"{'':>9} | {'ms':>12} | {'options ms':>10} | {'':>5} | {'on, ms':>13}")
-    print("-" * 64)
-    for size, ours_ms, bare_ms, shadows_ms in rows:
-        print(f"{size:>9} | {ours_ms:12.3f} | {bare_ms:10.3f} | {ours_ms / bare_ms:5.2f} | "
-              f"{shadows_ms:13.3f}")
+    print(f"{'render':>9} | {'World.render':>12} | {'bare, bodies':>12} | {'ratio':>5} | "
+          f"{'bare, room as':>13} | {'and shadows':>11}")
+    print(f"{'':>9} | {'ms':>12} | {'alone, ms':>12} | {'':>5} | {'quads too, ms':>13} | "
+          f"{'on, ms':>11}")
+    print("-" * 80)
+    for size, ours_ms, bodies_ms, whole_ms, shadows_ms in rows:
+        print(f"{size:>9} | {ours_ms:12.3f} | {bodies_ms:12.3f} | {ours_ms / bodies_ms:5.2f} | "
+              f"{whole_ms:13.3f} | {shadows_ms:11.3f}")
 
 
 if __name__ == "__main__":

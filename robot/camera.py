@@ -15,6 +15,7 @@ import contextlib
 import math
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 
 from robot.bullet import BulletClient, pybullet, silenced_c_output
@@ -183,7 +184,8 @@ def render(client: BulletClient, position: np.ndarray, rotation: np.ndarray,
             shadow=0, flags=flags,
             renderer=pybullet.ER_BULLET_HARDWARE_OPENGL if egl else pybullet.ER_TINY_RENDERER)
     shape = (intrinsics.height, intrinsics.width)
-    rgb = np.ascontiguousarray(np.reshape(rgba, shape + (4,))[..., :3], dtype=np.uint8)
+    rgba = np.reshape(np.asarray(rgba, dtype=np.uint8), shape + (4,))
+    rgb = cv2.cvtColor(rgba, cv2.COLOR_RGBA2RGB)  # a contiguous copy, 30 times faster than numpy's
     near, far = intrinsics.near, intrinsics.far
     # z = far·near / (far − (far − near)·d), d the OpenGL depth-buffer value in [0, 1]
     depth = far * near / (far - (far - near) * np.reshape(depth_buffer, shape))

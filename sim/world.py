@@ -12,7 +12,8 @@ maximal coordinates (a multibody with links would cost microseconds per physics 
 these cost almost nothing): persons (legs, torso and arms in their clothing colour, a
 head), fires (embers and seven flame tongues; three of them change colour every frame,
 drawn from the generator given to the world) and props (a box). A room (four walls and
-a ceiling) stands around the robot (``world.room_size_m``). A body that is absent (outside its
+a ceiling) stands around the robot (``world.room_size_m``); with the tiny renderer it is
+drawn by ray casting under the bodies (:mod:`sim.room`). A body that is absent (outside its
 object's ``present`` interval) is parked 100 m under the floor, out of every
 view. Ground truth for each scenario object (azimuth and distance in the world and in the
 head frame, whether its source point is in the camera's view) is :meth:`World.ground_truth`.
@@ -31,6 +32,7 @@ from robot.camera import CameraImage, CameraIntrinsics
 from robot.head import Head
 from sim import scene
 from sim.errors import InputError
+from sim.room import RoomBackdrop
 from sim.scenario import Scenario
 
 GRAVITY_M_S2 = 9.81
@@ -130,6 +132,9 @@ class World:
         Scenario object ids in scenario order, shape ``(n,)``.
     body_uids : dict[int, tuple[int, ...]]
         PyBullet body ids of each object's parts, by object id.
+    backdrop : sim.room.RoomBackdrop or None
+        What draws the floor, the walls and the ceiling under the tiny renderer's bodies;
+        ``None`` with the EGL plugin, which draws them as bodies.
 
     Raises
     ------
@@ -273,13 +278,17 @@ class World:
             Render with these instead of the head camera's (e.g. a larger image for a
             person to look at).
         segmentation : bool
-            Also return the segmentation mask (PyBullet body ids; see
-            :meth:`object_id_image`).
+            Also return the segmentation mask (PyBullet body ids, -1 for the room and
+            for nothing; see :meth:`object_id_image`).
         """
         position, rotation = self.head.camera_pose_world()
-        return camera_module.render(self.client, position, rotation,
-                                    intrinsics or self.head.camera, segmentation=segmentation,
-                                    egl=self.egl, frame_index=self.frame_index)
+        intrinsics = intrinsics or self.head.camera
+        image = camera_module.render(self.client, position, rotation, intrinsics,
+                                     segmentation=segmentation, egl=self.egl,
+                                     frame_index=self.frame_index)
+        if self.backdrop is not None:
+            self.backdrop.draw_under(image, position, rotation, intrinsics)
+        return image
 
     def camera_image(self) -> CameraImage:
         """The head camera's image for the current frame, rendered every
@@ -327,51 +336,54 @@ class World:
     # -- building ---------------------------------------------------------------------
 
     def _build_room(self) -> None:
-        """The floor (a plane to collide with, a quad to see), the walls and the ceiling.
+        """The floor (a plane to collide with, and to see), the walls and the ceiling.
 
-        Each surface is one quad facing into the room: the tiny renderer culls back faces
-        and shades every pixel a triangle covers, so boxes would cost more for the same
-        picture.
+        With the tiny renderer they are not bodies: a :class:`sim.room.RoomBackdrop` draws
+        them under the rasterized bodies, in the colours the tiny renderer gives them
+        (measured here), for about half the cost of a render. The EGL plugin draws them as
+        thin boxes (it cannot draw meshes given by vertices).
         """
         c = self.client
         x0, y0 = self.spec.robot_position
         size_x, size_y = self.spec.room_size
-        hx, hy = (size_x / 2, size_y / 2) if size_x > 0 else (FLOOR_HALF_SIZE_M,) * 2
-        h = WALL_HEIGHT_M
-
-        def surface(corners, normal, rgb) -> int:
-            if self.egl:  # the EGL plugin cannot draw meshes given by vertices: a thin box
-                corners = np.asarray(corners, dtype=float)
-                low, high = corners.min(axis=0), corners.max(axis=0)
-                half = np.maximum((high - low) / 2, 0.005)
-                centre = (low + high) / 2 - 0.005 * np.asarray(normal)
-                visual = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half.tolist(),
-                                             visualFramePosition=centre.tolist(),
-                                             rgbaColor=[*rgb, 1.0])
-            else:
-                visual = c.createVisualShape(pybullet.GEOM_MESH, rgbaColor=[*rgb, 1.0],
-                                             **_quad_mesh(corners, normal))
-            return c.createMultiBody(0.0, -1, visual, [x0, y0, 0.0], useMaximalCoordinates=True)
-
-        self.floor_id = surface([(-hx, -hy, 0), (hx, -hy, 0), (hx, hy, 0), (-hx, hy, 0)],
-                                (0, 0, 1), self.spec.floor_rgb)
+        walls = size_x > 0
+        hx, hy = (size_x / 2, size_y / 2) if walls else (FLOOR_HALF_SIZE_M,) * 2
+        if self.egl:
+            self.backdrop = None
+            self._build_room_boxes(hx, hy, walls)
+        else:
+            self.backdrop = RoomBackdrop.measured(
+                c, (x0 - hx, y0 - hy, 0.0), (x0 + hx, y0 + hy, WALL_HEIGHT_M), walls=walls,
+                floor_rgb=self.spec.floor_rgb, wall_rgb=self.spec.wall_rgb,
+                ceiling_rgb=CEILING_RGB)
+        # after the surfaces: made first, it crashed the EGL plugin on these machines
         plane = c.createMultiBody(0.0, c.createCollisionShape(pybullet.GEOM_PLANE), -1,
                                   [x0, y0, 0.0], useMaximalCoordinates=True)
         if not self.egl:
-            # the tiny renderer draws a body without a visual shape as its collision shape,
-            # a chequered plane, which showed through the floor from some head poses
+            # the tiny renderer draws a body without a visual shape as its collision shape
             c.changeVisualShape(plane, -1, rgbaColor=[1.0, 1.0, 1.0, 0.0])
-        self.wall_ids: list[int] = []
-        if size_x == 0:
+
+    def _build_room_boxes(self, hx: float, hy: float, walls: bool) -> None:
+        """The floor, and the walls and the ceiling, as boxes 1 cm thick outside the room."""
+        c = self.client
+        x0, y0 = self.spec.robot_position
+        h, t = WALL_HEIGHT_M, 0.01
+
+        def box(low, high, rgb) -> None:
+            low, high = np.asarray(low, dtype=float), np.asarray(high, dtype=float)
+            visual = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=((high - low) / 2).tolist(),
+                                         visualFramePosition=((low + high) / 2).tolist(),
+                                         rgbaColor=[*rgb, 1.0])
+            c.createMultiBody(0.0, -1, visual, [x0, y0, 0.0], useMaximalCoordinates=True)
+
+        box((-hx, -hy, -t), (hx, hy, 0.0), self.spec.floor_rgb)
+        if not walls:
             return
-        for (ax, ay), (bx, by), normal in ((( hx, -hy), ( hx, hy), (-1, 0, 0)),
-                                           ((-hx, hy), (-hx, -hy), (1, 0, 0)),
-                                           (( hx, hy), (-hx, hy), (0, -1, 0)),
-                                           ((-hx, -hy), ( hx, -hy), (0, 1, 0))):
-            self.wall_ids.append(surface([(ax, ay, 0), (bx, by, 0), (bx, by, h), (ax, ay, h)],
-                                         normal, self.spec.wall_rgb))
-        self.wall_ids.append(surface([(-hx, -hy, h), (hx, -hy, h), (hx, hy, h), (-hx, hy, h)],
-                                     (0, 0, -1), CEILING_RGB))
+        box((hx, -hy, 0.0), (hx + t, hy, h), self.spec.wall_rgb)
+        box((-hx - t, -hy, 0.0), (-hx, hy, h), self.spec.wall_rgb)
+        box((-hx, hy, 0.0), (hx, hy + t, h), self.spec.wall_rgb)
+        box((-hx, -hy - t, 0.0), (hx, -hy, h), self.spec.wall_rgb)
+        box((-hx, -hy, h), (hx, hy, h + t), CEILING_RGB)
 
     def _build_body(self, spec: scene.BodySpec) -> _SceneBody:
         c = self.client
@@ -491,17 +503,6 @@ _TONGUES = ((0.0, 0.0, 0.55, 1.0, 0.35), (0.0, 0.57, 0.40, 0.70, 0.0),
             (0.33, 0.27, 0.35, 0.55, 0.7), (0.33, -0.27, 0.33, 0.50, 0.7),
             (0.57, 0.0, 0.25, 0.35, 1.0))
 _FLAME_YELLOW = np.array([1.0, 0.85, 0.25])
-
-
-def _quad_mesh(corners, normal) -> dict:
-    """A flat quad (four corners in order around it, m) seen from the side ``normal``
-    points to: ``createVisualShape`` mesh arguments, triangles wound counter-clockwise as
-    seen from that side."""
-    a, b, c, d = (np.asarray(p, dtype=float) for p in corners)
-    if np.dot(np.cross(b - a, c - a), normal) < 0:
-        a, b, c, d = d, c, b, a
-    return {"vertices": [p.tolist() for p in (a, b, c, d)], "indices": [0, 1, 2, 0, 2, 3],
-            "normals": [list(map(float, normal))] * 4}
 
 
 def _tongue_mesh(radius: float, height: float, segments: int = 10, rings: int = 7):

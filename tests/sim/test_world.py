@@ -254,8 +254,7 @@ def test_every_pixel_is_the_room_or_a_scene_body_from_every_head_pose(world):
     # the floor's collision plane is drawn by the tiny renderer unless hidden: chequered,
     # it showed through the floor from some poses (yaw 170°, or 60° looking 8° down)
     world.advance_to(120)  # every body present
-    room = [world.floor_id, *world.wall_ids]
-    shown = np.array(room + [uid for uids in world.body_uids.values() for uid in uids])
+    shown = np.array([-1] + [uid for uids in world.body_uids.values() for uid in uids])
     for yaw in range(-180, 180, 10):
         for pitch in (0.0, 8.0):
             world.head.reset(math.radians(yaw), math.radians(pitch))
