@@ -118,6 +118,32 @@ def view_matrix(position: np.ndarray, rotation: np.ndarray) -> tuple[float, ...]
     return tuple(world_to_eye.T.ravel().tolist())
 
 
+def sphere_in_view(position: np.ndarray, rotation: np.ndarray, intrinsics: CameraIntrinsics,
+                   centre, radius: float) -> bool:
+    """Whether any of a sphere may be inside the camera's view frustum (between the
+    clipping planes and within the field of view); ``False`` only when none of it is.
+
+    Parameters
+    ----------
+    position, rotation : np.ndarray
+        The camera link's pose, as :func:`render` takes it.
+    intrinsics : CameraIntrinsics
+    centre : array-like
+        Sphere centre, world m, shape ``(3,)``.
+    radius : float
+        Sphere radius, m.
+    """
+    # in the camera link frame: x forward, y left, z up
+    x, y, z = (np.asarray(centre, dtype=float) - position) @ rotation
+    if x + radius < intrinsics.near or x - radius > intrinsics.far:
+        return False
+    for half_angle, lateral in ((intrinsics.horizontal_fov / 2, y), (intrinsics.vertical_fov / 2, z)):
+        # signed distance outside each side plane of the frustum
+        if abs(lateral) * math.cos(half_angle) - x * math.sin(half_angle) > radius:
+            return False
+    return True
+
+
 @dataclass(frozen=True)
 class CameraImage:
     """One rendered frame of the head camera.

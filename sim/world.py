@@ -96,12 +96,19 @@ class _SceneBody:
     """One scenario object's PyBullet bodies (one per part) and how to place them."""
 
     def __init__(self, spec: scene.BodySpec, uids: list[int], offsets: np.ndarray,
-                 flames: list[tuple[int, np.ndarray]]):
+                 flames: list[tuple[int, np.ndarray]], bounds: tuple[float, float]):
         self.spec = spec
         self.uids = uids
         self.offsets = offsets  # (n_parts, 3) part centres in the body frame, m
         self.flames = flames  # (uid, base rgb) of each flickering part
+        # a sphere holding every part whatever the heading: centre height and radius, m
+        self.bounds = bounds
         self.placed: tuple | None = None
+
+    def sphere(self) -> tuple[np.ndarray, float]:
+        """The bounding sphere (world centre, radius) where the body is placed now."""
+        x, y, _ = self.placed
+        return np.array([x, y, self.bounds[0]]), self.bounds[1]
 
 
 class World:
@@ -135,6 +142,9 @@ class World:
     backdrop : sim.room.RoomBackdrop or None
         What draws the floor, the walls and the ceiling under the tiny renderer's bodies;
         ``None`` with the EGL plugin, which draws them as bodies.
+    images_drawn : int
+        How many of the :meth:`render` calls so far drew an image (the others gave the
+        last one again).
 
     Raises
     ------
@@ -155,6 +165,10 @@ class World:
         self._rng = rng
         self.frame_index = 0
         self._last_image: CameraImage | None = None
+        self._last_render: tuple | None = None  # (what it depended on, the image)
+        self.images_drawn = 0
+        # the bounding spheres of the bodies changed since; None: too many to keep
+        self._changed: list[tuple[np.ndarray, float]] | None = []
         self._start = np.array([o.present[0] for o in scenario.objects])
         self._end = np.array([o.present[1] for o in scenario.objects])
 
@@ -272,6 +286,13 @@ class World:
                segmentation: bool = True) -> CameraImage:
         """Render the head camera now.
 
+        The last image is kept, and given again (copied) when nothing it showed can have
+        changed: the camera has the same pose, intrinsics and options, and every scene
+        body the world moved, showed, hid or flickered since is out of the view frustum
+        (by its bounding sphere). The tiny renderer draws each body alone (no shadows, no
+        reflections), so the image is the one it would draw. Bodies added to
+        :attr:`client` from outside are seen; bodies changed from outside are not.
+
         Parameters
         ----------
         intrinsics : CameraIntrinsics, optional
@@ -283,12 +304,24 @@ class World:
         """
         position, rotation = self.head.camera_pose_world()
         intrinsics = intrinsics or self.head.camera
-        image = camera_module.render(self.client, position, rotation, intrinsics,
-                                     segmentation=segmentation, egl=self.egl,
-                                     frame_index=self.frame_index)
-        if self.backdrop is not None:
-            self.backdrop.draw_under(image, position, rotation, intrinsics)
-        return image
+        key = (position.tobytes(), rotation.tobytes(), intrinsics, segmentation,
+               self.client.getNumBodies())
+        changed, self._changed = self._changed, []
+        if (self._last_render is not None and self._last_render[0] == key and changed is not None
+                and not any(camera_module.sphere_in_view(position, rotation, intrinsics, *sphere)
+                            for sphere in changed)):
+            image = self._last_render[1]
+        else:
+            image = camera_module.render(self.client, position, rotation, intrinsics,
+                                         segmentation=segmentation, egl=self.egl)
+            if self.backdrop is not None:
+                self.backdrop.draw_under(image, position, rotation, intrinsics)
+            self._last_render = (key, image)
+            self.images_drawn += 1
+        return CameraImage(rgb=image.rgb.copy(), depth=image.depth.copy(),
+                           segmentation=None if image.segmentation is None
+                           else image.segmentation.copy(),
+                           frame_index=self.frame_index)
 
     def camera_image(self) -> CameraImage:
         """The head camera's image for the current frame, rendered every
@@ -389,7 +422,7 @@ class World:
         c = self.client
         builder = {"person": _person_parts, "fire": _fire_parts, "prop": _prop_parts}[spec.kind]
         parts = builder(spec, meshes=not self.egl)
-        uids, offsets, flames = [], [], []
+        uids, offsets, flames, extents = [], [], [], []
         for k, part in enumerate(parts):
             if part.shape == pybullet.GEOM_MESH:
                 vertices, indices, normals = part.size
@@ -409,9 +442,15 @@ class World:
                                     useMaximalCoordinates=True)
             uids.append(uid)
             offsets.append((*part.offset, part.z))
+            extents.append(_part_extent(part))
             if part.flame and len(flames) < FLICKERING_TONGUES:
                 flames.append((uid, np.array(part.rgb)))
-        return _SceneBody(spec, uids, np.array(offsets, dtype=float), flames)
+        # every part within the cylinder |offset| + its horizontal reach, z from low to high
+        reach = max(math.hypot(*part.offset) + e[0] for part, e in zip(parts, extents))
+        low = min(part.z + e[1] for part, e in zip(parts, extents))
+        high = max(part.z + e[2] for part, e in zip(parts, extents))
+        bounds = ((low + high) / 2, math.hypot(reach, (high - low) / 2))
+        return _SceneBody(spec, uids, np.array(offsets, dtype=float), flames, bounds)
 
     def _place_bodies(self) -> None:
         robot = self.spec.robot_position
@@ -428,14 +467,27 @@ class World:
                     heading = math.atan2(robot[1] - y, robot[0] - x)
                 placement = (float(x), float(y), heading)
             if placement != body.placed:
+                if body.placed is not None:
+                    self._note_change(body)
                 self._move(body, placement)
+                if placement is not None:
+                    self._note_change(body)
             if here and body.flames:
+                self._note_change(body)
                 # flicker: brightness in [0.75, 1], a little more or less yellow
                 draws = self._rng.uniform(size=(len(body.flames), 2))
                 for (uid, rgb), (gain, shift) in zip(body.flames, draws):
                     colour = np.clip(rgb * (0.75 + 0.25 * gain)
                                      + np.array([0.0, 0.24 * shift - 0.12, 0.0]), 0.0, 1.0)
                     self.client.changeVisualShape(uid, -1, rgbaColor=[*colour.tolist(), 1.0])
+
+    def _note_change(self, body: _SceneBody) -> None:
+        """Keep where a body changed, for :meth:`render`; past 64 changes (a world stepped
+        without rendering), only that something did."""
+        if self._changed is not None:
+            self._changed.append(body.sphere())
+            if len(self._changed) > 64:
+                self._changed = None
 
     def _move(self, body: _SceneBody, placement: tuple | None) -> None:
         """Put every part of ``body`` at ``(x, y, heading)``, or park it when ``None``."""
@@ -503,6 +555,24 @@ _TONGUES = ((0.0, 0.0, 0.55, 1.0, 0.35), (0.0, 0.57, 0.40, 0.70, 0.0),
             (0.33, 0.27, 0.35, 0.55, 0.7), (0.33, -0.27, 0.33, 0.50, 0.7),
             (0.57, 0.0, 0.25, 0.35, 1.0))
 _FLAME_YELLOW = np.array([1.0, 0.85, 0.25])
+
+
+def _part_extent(part: _Part) -> tuple[float, float, float]:
+    """How far a part reaches from its origin: horizontally (any heading), and down and up
+    (z below and above the origin), m."""
+    if part.shape == pybullet.GEOM_BOX:
+        hx, hy, hz = part.size
+        return math.hypot(hx, hy), -hz, hz
+    if part.shape == pybullet.GEOM_MESH:
+        vertices = np.asarray(part.size[0], dtype=float)
+        return (float(np.hypot(vertices[:, 0], vertices[:, 1]).max()),
+                float(vertices[:, 2].min()), float(vertices[:, 2].max()))
+    if part.shape in (pybullet.GEOM_CYLINDER, pybullet.GEOM_CAPSULE):
+        radius, length = part.size
+        cap = radius if part.shape == pybullet.GEOM_CAPSULE else 0.0
+        return radius, -length / 2 - cap, length / 2 + cap
+    radius = part.size[0]  # a sphere
+    return radius, -radius, radius
 
 
 def _tongue_mesh(radius: float, height: float, segments: int = 10, rings: int = 7):

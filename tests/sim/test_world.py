@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+from robot import camera
 from robot.geometry import HEAD_CENTRE_HEIGHT_M
 from sim import scene
 from sim.errors import InputError
@@ -323,6 +324,44 @@ def test_the_same_seed_gives_identical_images_and_another_seed_another_fire():
         assert np.array_equal(a.segmentation, b.segmentation)
     assert not np.array_equal(first[0].rgb, first[1].rgb)  # the fire flickers
     assert not all(np.array_equal(a.rgb, b.rgb) for a, b in zip(first, other))
+
+
+def test_a_kept_image_is_the_image_a_new_render_draws(world):
+    # the head turns from the back (the fire flickering behind it) to the fire and the
+    # talkers, holds the fire at the image's edges, and holds still while o4 walks in
+    # behind and then beside it
+    targets = ([math.radians(150)] * 80 + [0.0] * 40 + [math.radians(33)] * 30
+               + [math.radians(-33)] * 30 + [math.radians(-60)] * 140 + [0.0] * 40)
+    for n, yaw in enumerate(targets):
+        world.head.set_target(yaw)
+        world.step_frame()
+        if n % 2:  # renders that skip frames gather their changes
+            continue
+        image = world.render()
+        position, rotation = world.head.camera_pose_world()
+        fresh = camera.render(world.client, position, rotation, world.head.camera)
+        world.backdrop.draw_under(fresh, position, rotation, world.head.camera)
+        assert np.array_equal(image.rgb, fresh.rgb), n
+        assert np.array_equal(image.depth, fresh.depth), n
+        assert np.array_equal(image.segmentation, fresh.segmentation), n
+        assert image.frame_index == world.frame_index
+    renders = len(targets) // 2
+    assert 0.2 * renders < world.images_drawn < 0.8 * renders
+    # a kept image is a copy: changing one changes nothing for the next
+    image = world.render()
+    image.rgb[:] = 0
+    assert world.render().rgb.any()
+
+
+def test_a_world_stepped_without_rendering_keeps_no_list_of_changes(world):
+    world.head.reset(0.0)
+    world.advance_to(60)  # the fire flickers in view from frame 50
+    world.render()
+    world.advance_to(60 + 10_000)
+    assert world._changed is None  # it stopped counting: the next render draws
+    drawn = world.images_drawn
+    world.render()
+    assert world.images_drawn == drawn + 1
 
 
 def test_the_camera_renders_every_kth_frame():
