@@ -408,6 +408,7 @@ class VisualLabelExpert:
         self._ramp = np.arange(max(width, height), dtype=np.float64)
         self._f = intrinsics.focal_length_px
         self._cx, self._cy = width / 2.0, height / 2.0
+        self._last: tuple | None = None  # (image, pose, origin, detections) of the last call
 
     # -- detection --------------------------------------------------------------------
 
@@ -432,7 +433,9 @@ class VisualLabelExpert:
         Returns
         -------
         tuple[Detection, ...]
-            Left to right in the image.
+            Left to right in the image. The same image from the same pose as the last call
+            gives the last call's detections again, without looking (a still head and
+            scene gives the same image; see ``World.render``).
 
         Raises
         ------
@@ -444,6 +447,16 @@ class VisualLabelExpert:
         origin = position if origin is None else np.asarray(origin, dtype=float)
         if origin.shape != (3,) or not np.all(np.isfinite(origin)):
             raise ValueError(f"origin must be 3 finite numbers (m), got {origin!r}")
+        where = (position.tobytes(), rotation.tobytes(), origin.tobytes())
+        if self._last is not None and self._last[1] == where and np.array_equal(self._last[0], rgb):
+            return self._last[2]
+        detections = self._look(rgb, position, rotation, origin)
+        self._last = (rgb.copy(), where, detections)
+        return detections
+
+    def _look(self, rgb: np.ndarray, position: np.ndarray, rotation: np.ndarray,
+              origin: np.ndarray) -> tuple[Detection, ...]:
+        """:meth:`detect` on checked inputs."""
 
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
         hue = np.ascontiguousarray(hsv[..., 0])

@@ -223,3 +223,21 @@ def test_a_coarser_image_still_finds_both(side_by_side):
     found = VisualLabelExpert(replace(VisionConfig()), small).detect(image.rgb, position,
                                                                      rotation, origin)
     assert [d.label for d in found] == [PERSON, FIRE]
+
+
+def test_the_same_image_from_the_same_pose_gives_the_same_detections_without_looking(
+        side_by_side):
+    image, position, rotation, origin, _ = side_by_side
+    looker = expert()
+    first = looker.detect(image.rgb, position, rotation, origin)
+    assert looker.detect(image.rgb.copy(), position, rotation, origin) is first
+    # a different image, pose or origin is looked at anew, and gives what a new expert sees
+    dimmed = (image.rgb * 0.5).astype(np.uint8)
+    turned = rotation @ np.array([[math.cos(0.1), -math.sin(0.1), 0.0],
+                                  [math.sin(0.1), math.cos(0.1), 0.0], [0.0, 0.0, 1.0]])
+    for args in [(dimmed, position, rotation, origin), (image.rgb, position, turned, origin),
+                 (image.rgb, position, rotation, origin + 0.1)]:
+        again = looker.detect(*args)
+        assert again is not first
+        assert again == expert().detect(*args)
+    assert [d.label for d in looker.detect(image.rgb, position, rotation, origin)] == [PERSON, FIRE]
