@@ -133,6 +133,7 @@ class RoomBackdrop:
         axis, negative = code >> 3, (code[:, None] >> np.arange(3)) & 1
         self._palette = as_items[2 * axis + negative[code, axis]]
         self._floor = as_items[5]
+        self._last: tuple | None = None  # (pose and intrinsics, what _cast gave for them)
 
     @classmethod
     def measured(cls, client: BulletClient, low, high, *, walls: bool, floor_rgb, wall_rgb,
@@ -165,6 +166,34 @@ class RoomBackdrop:
                                                useMaximalCoordinates=True))
         return uids
 
+    def _cast(self, position, rotation, intrinsics: CameraIntrinsics):
+        """The room seen from a camera pose: depth along the optical axis, shaded colour
+        (one 3-byte item per pixel, or one for all) and which pixels see it (``None``:
+        all), each ``(H, W)``; a depth of inf or NaN sees nothing."""
+        rays = np.asarray(rotation, dtype=np.float32) @ pixel_rays(intrinsics)  # world, (3, N)
+        offset = (self._centre - np.asarray(position, dtype=float)).astype(np.float32)
+        shape = (intrinsics.height, intrinsics.width)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            if self.walls:
+                # leaving the box through the planes of axis k at (half_k + sign(r_k) c_k) / |r_k|,
+                # c the box centre from the camera; NaN or inf where a ray runs along a plane
+                inverse = 1.0 / rays
+                exit_ = self._half[:, None] * np.abs(inverse) + offset[:, None] * inverse
+                tx, ty, tz = exit_
+                depth = np.fmin(np.fmin(tx, ty), tz)
+                # the axis left through: 0 (x), 1 (y) or 2 (z); at an edge, the first
+                not_x = tx != depth
+                axis = not_x.view(np.uint8) + (not_x & (ty != depth)).view(np.uint8)
+                negative = (rays < 0.0).view(np.uint8)
+                code = (axis << 3) | negative[0] | (negative[1] << 1) | (negative[2] << 2)
+                return depth.reshape(shape), np.take(self._palette, code).reshape(shape), None
+            # the floor alone, a square
+            depth = -np.float32(position[2]) / rays[2]
+            seen = depth >= 0.0
+            for k in range(2):
+                seen &= np.abs(depth * rays[k] - offset[k]) <= self._half[k]
+        return depth.reshape(shape), self._floor, seen.reshape(shape)
+
     def draw_under(self, image: CameraImage, position: np.ndarray, rotation: np.ndarray,
                    intrinsics: CameraIntrinsics) -> CameraImage:
         """Fill the pixels of ``image`` where the room is nearer than what was drawn, in
@@ -177,35 +206,14 @@ class RoomBackdrop:
             ``rotation`` (the camera link's pose, as :func:`robot.camera.render` takes it).
             The camera must be inside the room.
         """
-        rays = np.asarray(rotation, dtype=np.float32) @ pixel_rays(intrinsics)  # world, (3, N)
-        offset = (self._centre - np.asarray(position, dtype=float)).astype(np.float32)
-        drawn = image.depth.reshape(-1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            if self.walls:
-                # leaving the box through the planes of axis k at (half_k + sign(r_k) c_k) / |r_k|,
-                # c the box centre from the camera; NaN or inf where a ray runs along a plane
-                inverse = 1.0 / rays
-                exit_ = self._half[:, None] * np.abs(inverse) + offset[:, None] * inverse
-                tx, ty, tz = exit_
-                depth = np.fmin(np.fmin(tx, ty), tz)
-                room = depth < drawn
-                # the axis left through: 0 (x), 1 (y) or 2 (z); at an edge, the first
-                not_x = tx != depth
-                axis = not_x.view(np.uint8) + (not_x & (ty != depth)).view(np.uint8)
-                negative = (rays < 0.0).view(np.uint8)
-                code = (axis << 3) | negative[0] | (negative[1] << 1) | (negative[2] << 2)
-                colour = np.take(self._palette, code)
-            else:  # the floor alone, a square
-                depth = -np.float32(position[2]) / rays[2]
-                room = (depth >= 0.0) & (depth < drawn)
-                for k in range(2):
-                    room &= np.abs(depth * rays[k] - offset[k]) <= self._half[k]
-                colour = self._floor
-        shape = (intrinsics.height, intrinsics.width)
-        room = room.reshape(shape)
-        pixels = image.rgb.view(_RGB_ITEM)[..., 0]
-        np.copyto(pixels, colour.reshape(shape) if colour.ndim else colour, where=room)
-        np.copyto(image.depth, depth.reshape(shape), where=room)
+        key = (np.asarray(position, dtype=float).tobytes(),
+               np.asarray(rotation, dtype=float).tobytes(), intrinsics)
+        if self._last is None or self._last[0] != key:  # the room from a still head is kept
+            self._last = (key, *self._cast(position, rotation, intrinsics))
+        _, depth, colour, seen = self._last
+        room = (depth < image.depth) if seen is None else (depth < image.depth) & seen
+        np.copyto(image.rgb.view(_RGB_ITEM)[..., 0], colour, where=room)
+        np.copyto(image.depth, depth, where=room)
         if image.segmentation is not None:
             image.segmentation[room] = -1
         return image

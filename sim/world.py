@@ -252,10 +252,9 @@ class World:
         """Source point of every object at the current frame, world frame, m, shape
         ``(n, 3)``; NaN for absent objects."""
         positions = np.full((len(self._bodies), 3), np.nan)
-        for k, (body, here) in enumerate(zip(self._bodies, self.present())):
-            if here:
-                positions[k, :2] = body.spec.positions_at(self.time_s)
-                positions[k, 2] = body.spec.source_height
+        for k, body in enumerate(self._bodies):
+            if body.placed is not None:  # where _place_bodies put it for this frame
+                positions[k] = body.placed[0], body.placed[1], body.spec.source_height
         return positions
 
     def ground_truth(self) -> GroundTruth:
