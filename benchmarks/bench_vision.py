@@ -7,7 +7,11 @@ and for each it prints the median over 7 batches of the mean time of one call of
 
 - ``VisualLabelExpert.detect`` (colour classes, regions, cues, bearings), and
 - ``VisualLabelExpert.label`` (the same, plus the association with the tracks — the true
-  azimuths — and the Eq. (11) error injection at ε(v) = 0.4).
+  azimuths — and the Eq. (11) error injection at ε(v) = 0.4),
+
+each on a new image every call (two images one pixel apart, in turn: the expert gives the
+last detections again for the same image from the same pose), and ``detect`` given the
+same image again.
 
 ``--profile`` prints a pyinstrument profile of ``label`` on the busiest scene at 160×120
 (pyinstrument must be installed).
@@ -16,6 +20,7 @@ and for each it prints the median over 7 batches of the mean time of one call of
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import statistics
 import time
@@ -61,6 +66,13 @@ def frame_inputs(placements, size):
     return image.rgb, position, rotation, tracks, origin
 
 
+def alternating(rgb: np.ndarray):
+    """The image and a copy one pixel apart, in turn, forever."""
+    other = rgb.copy()
+    other[0, 0, 0] ^= 1
+    return itertools.cycle((rgb, other))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--profile", action="store_true", help="pyinstrument profile of label()")
@@ -69,7 +81,8 @@ def main() -> None:
     if hasattr(os, "sched_setaffinity"):
         os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
     cv2.setNumThreads(1)
-    print(f"{'scene':>22} {'size':>8} {'detections':>10} {'detect ms':>9} {'label ms':>8}")
+    print(f"{'scene':>22} {'size':>8} {'detections':>10} {'detect ms':>9} {'label ms':>8} "
+          f"{'same image ms':>13}")
     for name, placements in SCENES.items():
         for width, height in SIZES:
             rgb, position, rotation, tracks, origin = frame_inputs(placements, (width, height))
@@ -77,20 +90,25 @@ def main() -> None:
                                        CameraIntrinsics(width=width, height=height))
             rng = np.random.default_rng(0)
             found = len(expert.detect(rgb, position, rotation, origin))
-            detect = per_call_ms(lambda: expert.detect(rgb, position, rotation, origin), args.calls)
-            label = per_call_ms(lambda: expert.label(rgb, position, rotation, tracks, rng,
+            images = alternating(rgb)
+            detect = per_call_ms(lambda: expert.detect(next(images), position, rotation, origin),
+                                 args.calls)
+            label = per_call_ms(lambda: expert.label(next(images), position, rotation, tracks, rng,
                                                      origin=origin), args.calls)
-            print(f"{name:>22} {width:>4}x{height:<3} {found:>10d} {detect:>9.3f} {label:>8.3f}")
+            again = per_call_ms(lambda: expert.detect(rgb, position, rotation, origin), args.calls)
+            print(f"{name:>22} {width:>4}x{height:<3} {found:>10d} {detect:>9.3f} {label:>8.3f} "
+                  f"{again:>13.3f}")
     if args.profile:
         from pyinstrument import Profiler
 
         rgb, position, rotation, tracks, origin = frame_inputs(SCENES["3 persons + fire"], (160, 120))
         expert = VisualLabelExpert(VisionConfig(error_rate=0.4), CameraIntrinsics())
         rng = np.random.default_rng(0)
+        images = alternating(rgb)
         profiler = Profiler(interval=1e-4)
         profiler.start()
         for _ in range(max(args.calls, 1) * 4):
-            expert.label(rgb, position, rotation, tracks, rng, origin=origin)
+            expert.label(next(images), position, rotation, tracks, rng, origin=origin)
         profiler.stop()
         print(profiler.output_text(unicode=False, color=False))
     print(f"(pinned to one core of the {os.cpu_count()} of this machine; OpenCV on one thread)")
