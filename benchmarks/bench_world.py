@@ -9,11 +9,13 @@ It prints, per 20 ms frame:
 - physics: ``physics_substeps`` bare ``stepSimulation`` calls, and a whole
   ``World.step_frame`` (the same steps plus moving, showing/hiding and flickering the
   scene bodies);
-- rendering at 80×60, 160×120 and 320×240: ``World.render`` (camera pose, matrices,
-  ``getCameraImage`` of the bodies, RGB/depth/segmentation arrays, and the room drawn
-  under them by :class:`sim.room.RoomBackdrop`); side by side in the same run, a bare
+- rendering at 80×60, 160×120 and 320×240: ``World.render`` drawing from a new pose
+  (camera pose, matrices, ``getCameraImage`` of the bodies, RGB/depth/segmentation
+  arrays, and the room cast and drawn under them by :class:`sim.room.RoomBackdrop`; the
+  head alternates between the yaw and 0.01° more), and giving its last image again
+  (nothing in view changed); side by side in the same run, a bare
   ``getCameraImage`` of the bodies alone with the same view, projection and options
-  (ratio = World.render / bare), and then, with the room added as six quads for the tiny
+  (ratio = World.render drawing / bare), and then, with the room added as six quads for the tiny
   renderer to draw (as the world did before the backdrop), a bare ``getCameraImage`` of
   the whole scene, and one with shadows on (which the world does not use), for reference.
 """
@@ -21,6 +23,7 @@ It prints, per 20 ms frame:
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
 import os
 import statistics
@@ -60,7 +63,8 @@ def main() -> None:
 
     scenario = load_scenario(args.scenario)
     world = World(scenario, np.random.default_rng(0))
-    world.head.reset(math.radians(args.yaw))
+    yaw = math.radians(args.yaw)
+    world.head.reset(yaw)
     world.advance_to(round(args.time / scenario.frame_s))
     client = world.client
 
@@ -78,7 +82,13 @@ def main() -> None:
         position, rotation = world.head.camera_pose_world()
         view, projection = camera.view_matrix(position, rotation), intrinsics.projection_matrix()
         calls = max(5, int(4000 / (width * height) * 60))
-        cases.append((f"{width}x{height}", calls, lambda i=intrinsics: world.render(i),
+        yaws = itertools.cycle([yaw + math.radians(0.01), yaw])
+
+        def drawing(i=intrinsics, yaws=yaws):
+            world.head.reset(next(yaws))
+            world.render(i)
+
+        cases.append((f"{width}x{height}", calls, drawing, lambda i=intrinsics: world.render(i),
                       bare(width, height, view, projection),
                       bare(width, height, view, projection, shadow=1)))
 
@@ -87,9 +97,10 @@ def main() -> None:
         rounds = [[per_call_ms(f, calls, repeats=3) for f in functions] for _ in range(3)]
         return [min(column) for column in zip(*rounds)]
 
-    rows = [[size, *timed([ours, bodies], calls)] for size, calls, ours, bodies, _ in cases]
+    rows = [[size, *timed([ours, kept, bodies], calls)]
+            for size, calls, ours, kept, bodies, _ in cases]
     world.backdrop.build_quads(client)  # from here on the tiny renderer draws the room too
-    for row, (_, calls, _, whole, shadows) in zip(rows, cases):
+    for row, (_, calls, _, _, whole, shadows) in zip(rows, cases):
         row += timed([whole, shadows], calls)
 
     # physics last: it runs the world thousands of frames on, past the scene's end
@@ -106,14 +117,14 @@ def main() -> None:
     print(f"physics per 20 ms frame: {world.physics_substeps} x stepSimulation "
           f"{physics_ms * 1e3:7.1f} us | World.step_frame {frame_ms * 1e3:7.1f} us")
     print()
-    print(f"{'render':>9} | {'World.render':>12} | {'bare, bodies':>12} | {'ratio':>5} | "
-          f"{'bare, room as':>13} | {'and shadows':>11}")
-    print(f"{'':>9} | {'ms':>12} | {'alone, ms':>12} | {'':>5} | {'quads too, ms':>13} | "
-          f"{'on, ms':>11}")
-    print("-" * 80)
-    for size, ours_ms, bodies_ms, whole_ms, shadows_ms in rows:
-        print(f"{size:>9} | {ours_ms:12.3f} | {bodies_ms:12.3f} | {ours_ms / bodies_ms:5.2f} | "
-              f"{whole_ms:13.3f} | {shadows_ms:11.3f}")
+    print(f"{'render':>9} | {'World.render':>12} | {'kept':>6} | {'bare, bodies':>12} | "
+          f"{'ratio':>5} | {'bare, room as':>13} | {'and shadows':>11}")
+    print(f"{'':>9} | {'drawing, ms':>12} | {'ms':>6} | {'alone, ms':>12} | {'':>5} | "
+          f"{'quads too, ms':>13} | {'on, ms':>11}")
+    print("-" * 89)
+    for size, ours_ms, kept_ms, bodies_ms, whole_ms, shadows_ms in rows:
+        print(f"{size:>9} | {ours_ms:12.3f} | {kept_ms:6.3f} | {bodies_ms:12.3f} | "
+              f"{ours_ms / bodies_ms:5.2f} | {whole_ms:13.3f} | {shadows_ms:11.3f}")
 
 
 if __name__ == "__main__":

@@ -290,7 +290,8 @@ class World:
         body the world moved, showed, hid or flickered since is out of the view frustum
         (by its bounding sphere). The tiny renderer draws each body alone (no shadows, no
         reflections), so the image is the one it would draw. Bodies added to
-        :attr:`client` from outside are seen; bodies changed from outside are not.
+        :attr:`client` from outside are seen; after changing bodies from outside, call
+        :meth:`forget_last_image`.
 
         Parameters
         ----------
@@ -321,6 +322,10 @@ class World:
                            segmentation=None if image.segmentation is None
                            else image.segmentation.copy(),
                            frame_index=self.frame_index)
+
+    def forget_last_image(self) -> None:
+        """Make the next :meth:`render` draw, whatever changed or did not."""
+        self._last_render = None
 
     def camera_image(self) -> CameraImage:
         """The head camera's image for the current frame, rendered every

@@ -351,6 +351,12 @@ def test_a_kept_image_is_the_image_a_new_render_draws(world):
     image = world.render()
     image.rgb[:] = 0
     assert world.render().rgb.any()
+    drawn = world.images_drawn
+    world.render()
+    assert world.images_drawn == drawn  # nothing changed
+    world.forget_last_image()
+    world.render()
+    assert world.images_drawn == drawn + 1
 
 
 def test_a_world_stepped_without_rendering_keeps_no_list_of_changes(world):
