@@ -265,11 +265,12 @@ class TrackSlots:
             perceived = np.ones(len(track_ids), dtype=bool)
         freed = np.zeros(self.n_slots, dtype=bool)
         slots = np.full(len(track_ids), -1, dtype=np.int64)
-        alive = np.isin(self.track_of_slot, np.asarray(track_ids, dtype=np.int64))
-        for k, track in enumerate(track_ids):
-            held = np.flatnonzero(self.track_of_slot == track)
-            if held.size:
-                slots[k] = held[0]
+        slot_of: dict[int, int] = {}
+        for slot, track in enumerate(self.track_of_slot.tolist()):
+            slot_of.setdefault(track, slot)
+        slots[:] = [slot_of.get(int(track), -1) for track in track_ids]
+        live = set(int(track) for track in track_ids)
+        alive = np.array([track in live for track in self.track_of_slot.tolist()], dtype=bool)
         held_now = slots >= 0
         for k in np.flatnonzero((slots < 0) & np.asarray(perceived, dtype=bool)):
             gone = (self.track_of_slot >= 0) & ~alive
