@@ -408,7 +408,7 @@ class VisualLabelExpert:
         self._ramp = np.arange(max(width, height), dtype=np.float64)
         self._f = intrinsics.focal_length_px
         self._cx, self._cy = width / 2.0, height / 2.0
-        self._last: tuple | None = None  # (image, pose, origin, detections) of the last call
+        self._last: tuple | None = None  # (image, pose and origin, detections) of the last call
 
     # -- detection --------------------------------------------------------------------
 
@@ -457,7 +457,6 @@ class VisualLabelExpert:
     def _look(self, rgb: np.ndarray, position: np.ndarray, rotation: np.ndarray,
               origin: np.ndarray) -> tuple[Detection, ...]:
         """:meth:`detect` on checked inputs."""
-
         hsv = cv2.cvtColor(rgb, cv2.COLOR_RGB2HSV)
         hue = np.ascontiguousarray(hsv[..., 0])
         saturated = cv2.inRange(hsv, *self._saturated)
