@@ -118,30 +118,35 @@ def view_matrix(position: np.ndarray, rotation: np.ndarray) -> tuple[float, ...]
     return tuple(world_to_eye.T.ravel().tolist())
 
 
-def sphere_in_view(position: np.ndarray, rotation: np.ndarray, intrinsics: CameraIntrinsics,
-                   centre, radius: float) -> bool:
-    """Whether any of a sphere may be inside the camera's view frustum (between the
-    clipping planes and within the field of view); ``False`` only when none of it is.
+def in_view(position: np.ndarray, rotation: np.ndarray, intrinsics: CameraIntrinsics,
+            centres, radius=0.0) -> np.ndarray:
+    """Whether each point, or any of each sphere around it, may be inside the camera's view
+    frustum (between the clipping planes and within the field of view).
 
     Parameters
     ----------
     position, rotation : np.ndarray
         The camera link's pose, as :func:`render` takes it.
     intrinsics : CameraIntrinsics
-    centre : array-like
-        Sphere centre, world m, shape ``(3,)``.
-    radius : float
-        Sphere radius, m.
+    centres : array-like
+        Points or sphere centres, world m, shape ``(n, 3)`` (or ``(3,)`` for one); NaN
+        rows are not in view.
+    radius : float or array-like
+        Sphere radii, m, ``(n,)`` or one for all; 0 for points.
+
+    Returns
+    -------
+    np.ndarray
+        Shape ``(n,)`` (or ``()``), bool; ``False`` only where none of the sphere is in view.
     """
     # in the camera link frame: x forward, y left, z up
-    x, y, z = (np.asarray(centre, dtype=float) - position) @ rotation
-    if x + radius < intrinsics.near or x - radius > intrinsics.far:
-        return False
+    x, y, z = np.moveaxis((np.asarray(centres, dtype=float) - position) @ rotation, -1, 0)
+    radius = np.asarray(radius, dtype=float)
+    inside = (x + radius >= intrinsics.near) & (x - radius <= intrinsics.far)
     for half_angle, lateral in ((intrinsics.horizontal_fov / 2, y), (intrinsics.vertical_fov / 2, z)):
         # signed distance outside each side plane of the frustum
-        if abs(lateral) * math.cos(half_angle) - x * math.sin(half_angle) > radius:
-            return False
-    return True
+        inside &= np.abs(lateral) * math.cos(half_angle) - x * math.sin(half_angle) <= radius
+    return inside
 
 
 @dataclass(frozen=True)

@@ -264,12 +264,8 @@ class World:
         offset = sources - head_position
         local = offset @ head_rotation  # rows: Rᵀ (p − p_head), the head frame
         camera_position, camera_rotation = self.head.camera_pose_world()
-        seen = (sources - camera_position) @ camera_rotation
-        intrinsics = self.head.camera
-        with np.errstate(invalid="ignore"):
-            in_view = ((seen[:, 0] >= intrinsics.near) & (seen[:, 0] <= intrinsics.far)
-                       & (np.abs(np.arctan2(seen[:, 1], seen[:, 0])) <= intrinsics.horizontal_fov / 2)
-                       & (np.abs(np.arctan2(seen[:, 2], seen[:, 0])) <= intrinsics.vertical_fov / 2))
+        in_view = camera_module.in_view(camera_position, camera_rotation, self.head.camera,
+                                        sources)  # absent objects: NaN, not in view
         return GroundTruth(
             frame_index=self.frame_index, time_s=self.time_s, object_ids=self.object_ids.copy(),
             present=self.present(), position_world=sources,
@@ -307,9 +303,11 @@ class World:
         key = (position.tobytes(), rotation.tobytes(), intrinsics, segmentation,
                self.client.getNumBodies())
         changed, self._changed = self._changed, []
-        if (self._last_render is not None and self._last_render[0] == key and changed is not None
-                and not any(camera_module.sphere_in_view(position, rotation, intrinsics, *sphere)
-                            for sphere in changed)):
+        keep = self._last_render is not None and self._last_render[0] == key and changed is not None
+        if keep and changed:  # by the bounding spheres of the bodies changed since
+            centres, radii = zip(*changed)
+            keep = not camera_module.in_view(position, rotation, intrinsics, centres, radii).any()
+        if keep:
             image = self._last_render[1]
         else:
             image = camera_module.render(self.client, position, rotation, intrinsics,
