@@ -96,14 +96,19 @@ class _SceneBody:
     """One scenario object's PyBullet bodies (one per part) and how to place them."""
 
     def __init__(self, spec: scene.BodySpec, uids: list[int], offsets: np.ndarray,
-                 flames: list[tuple[int, np.ndarray]], bounds: tuple[float, float]):
+                 flames: list[tuple[int, np.ndarray]], bounds: tuple[float, float],
+                 colours: list[list[float]]):
         self.spec = spec
         self.uids = uids
         self.offsets = offsets  # (n_parts, 3) part centres in the body frame, m
-        self.flames = flames  # (uid, base rgb) of each flickering part
+        # the flickering parts, and the colour each flickers about
+        self.flame_uids = [uid for uid, _ in flames]
+        self.flame_rgb = np.array([rgb for _, rgb in flames], dtype=float).reshape(-1, 3)
         # a sphere holding every part whatever the heading: centre height and radius, m
         self.bounds = bounds
         self.placed: tuple | None = None
+        self.rgba = {uid: rgba for uid, rgba in zip(uids, colours)}  # each part's colour now
+        self.drawn = True  # whether the renderer draws it (see World._cull)
 
     def sphere(self) -> tuple[np.ndarray, float]:
         """The bounding sphere (world centre, radius) where the body is placed now."""
@@ -285,9 +290,11 @@ class World:
         changed: the camera has the same pose, intrinsics and options, and every scene
         body the world moved, showed, hid or flickered since is out of the view frustum
         (by its bounding sphere). The tiny renderer draws each body alone (no shadows, no
-        reflections), so the image is the one it would draw. Bodies added to
-        :attr:`client` from outside are seen; after changing bodies from outside, call
-        :meth:`forget_last_image`.
+        reflections), so the image is the one it would draw. For the same reason, the
+        tiny renderer is given only the bodies whose bounding sphere can be in view
+        (:meth:`_cull`). Bodies added to :attr:`client` from outside are seen; after
+        changing bodies from outside, call :meth:`forget_last_image`. The world owns its
+        scene bodies' colours.
 
         Parameters
         ----------
@@ -310,6 +317,8 @@ class World:
         if keep:
             image = self._last_render[1]
         else:
+            if not self.egl:
+                self._cull(position, rotation, intrinsics)
             image = camera_module.render(self.client, position, rotation, intrinsics,
                                          segmentation=segmentation, egl=self.egl)
             if self.backdrop is not None:
@@ -320,6 +329,33 @@ class World:
                            segmentation=None if image.segmentation is None
                            else image.segmentation.copy(),
                            frame_index=self.frame_index)
+
+    def _cull(self, position: np.ndarray, rotation: np.ndarray,
+              intrinsics: CameraIntrinsics) -> None:
+        """Have the tiny renderer draw only the scene bodies that can be in view (by their
+        bounding spheres): it transforms and clips every triangle of every body, in view
+        or not, parked or not. A body out of view is drawn transparent (alpha 0), which
+        the tiny renderer skips; its image is the same."""
+        placed = [k for k, body in enumerate(self._bodies) if body.placed is not None]
+        seen = np.zeros(len(self._bodies), dtype=bool)
+        if placed:
+            centres, radii = zip(*(self._bodies[k].sphere() for k in placed))
+            seen[placed] = camera_module.in_view(position, rotation, intrinsics, centres, radii)
+        for body, drawn in zip(self._bodies, seen.tolist()):
+            if drawn != body.drawn:
+                self._set_drawn(body, drawn)
+
+    def _set_drawn(self, body: _SceneBody, drawn: bool) -> None:
+        for uid in body.uids:
+            rgba = body.rgba[uid] if drawn else [*body.rgba[uid][:3], 0.0]
+            self.client.changeVisualShape(uid, -1, rgbaColor=rgba)
+        body.drawn = drawn
+
+    def _draw_every_body(self) -> None:
+        """Have the renderer draw every scene body until the next :meth:`render` draws
+        (for tests that check that what it leaves out changes nothing)."""
+        for body in self._bodies:
+            self._set_drawn(body, True)
 
     def forget_last_image(self) -> None:
         """Make the next :meth:`render` draw, whatever changed or did not."""
@@ -424,7 +460,7 @@ class World:
         c = self.client
         builder = {"person": _person_parts, "fire": _fire_parts, "prop": _prop_parts}[spec.kind]
         parts = builder(spec, meshes=not self.egl)
-        uids, offsets, flames, extents = [], [], [], []
+        uids, offsets, flames, extents, colours = [], [], [], [], []
         for k, part in enumerate(parts):
             if part.shape == pybullet.GEOM_MESH:
                 vertices, indices, normals = part.size
@@ -435,7 +471,8 @@ class World:
                 size = {"radius": part.size[0], "length": part.size[1]}
             else:
                 size = {"radius": part.size[0]}
-            visual = c.createVisualShape(part.shape, rgbaColor=[*part.rgb, 1.0], **size)
+            colours.append([*part.rgb, 1.0])
+            visual = c.createVisualShape(part.shape, rgbaColor=colours[-1], **size)
             # the first part carries the body's collision cylinder (for ray tests)
             collision = -1 if k else c.createCollisionShape(
                 pybullet.GEOM_CYLINDER, radius=spec.radius, height=spec.height,
@@ -452,7 +489,7 @@ class World:
         low = min(part.z + e[1] for part, e in zip(parts, extents))
         high = max(part.z + e[2] for part, e in zip(parts, extents))
         bounds = ((low + high) / 2, math.hypot(reach, (high - low) / 2))
-        return _SceneBody(spec, uids, np.array(offsets, dtype=float), flames, bounds)
+        return _SceneBody(spec, uids, np.array(offsets, dtype=float), flames, bounds, colours)
 
     def _place_bodies(self) -> None:
         robot = self.spec.robot_position
@@ -474,14 +511,17 @@ class World:
                 self._move(body, placement)
                 if placement is not None:
                     self._note_change(body)
-            if here and body.flames:
+            if here and body.flame_uids:
                 self._note_change(body)
                 # flicker: brightness in [0.75, 1], a little more or less yellow
-                draws = self._rng.uniform(size=(len(body.flames), 2))
-                for (uid, rgb), (gain, shift) in zip(body.flames, draws):
-                    colour = np.clip(rgb * (0.75 + 0.25 * gain)
-                                     + np.array([0.0, 0.24 * shift - 0.12, 0.0]), 0.0, 1.0)
-                    self.client.changeVisualShape(uid, -1, rgbaColor=[*colour.tolist(), 1.0])
+                draws = self._rng.uniform(size=(len(body.flame_uids), 2))
+                shift = np.zeros_like(body.flame_rgb)
+                shift[:, 1] = 0.24 * draws[:, 1] - 0.12
+                colours = np.clip(body.flame_rgb * (0.75 + 0.25 * draws[:, :1]) + shift, 0.0, 1.0)
+                for uid, colour in zip(body.flame_uids, colours.tolist()):
+                    body.rgba[uid] = [*colour, 1.0]
+                    if body.drawn:  # else shown in this colour when it comes into view
+                        self.client.changeVisualShape(uid, -1, rgbaColor=body.rgba[uid])
 
     def _note_change(self, body: _SceneBody) -> None:
         """Keep where a body changed, for :meth:`render`; past 64 changes (a world stepped

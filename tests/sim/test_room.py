@@ -40,6 +40,7 @@ def test_the_backdrop_draws_the_room_as_the_tiny_renderer_draws_its_quads(room_s
         for (yaw, pitch), ours in zip(POSES, drawn):
             world.head.reset(math.radians(yaw), math.radians(pitch))
             position, rotation = world.head.camera_pose_world()
+            world._draw_every_body()  # those out of view too
             reference = camera.render(world.client, position, rotation, world.head.camera)
             segmentation = np.where(np.isin(reference.segmentation, quads), -1,
                                     reference.segmentation)

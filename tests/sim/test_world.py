@@ -339,6 +339,7 @@ def test_a_kept_image_is_the_image_a_new_render_draws(world):
             continue
         image = world.render()
         position, rotation = world.head.camera_pose_world()
+        world._draw_every_body()  # those out of view too
         fresh = camera.render(world.client, position, rotation, world.head.camera)
         world.backdrop.draw_under(fresh, position, rotation, world.head.camera)
         assert np.array_equal(image.rgb, fresh.rgb), n
@@ -357,6 +358,27 @@ def test_a_kept_image_is_the_image_a_new_render_draws(world):
     world.forget_last_image()
     world.render()
     assert world.images_drawn == drawn + 1
+
+
+def test_bodies_out_of_view_are_left_out_of_the_render_and_the_image_is_the_same(world):
+    # the tiny renderer transforms every triangle of every body, in view or not; the
+    # world has it skip those whose bounding sphere is out of view, and parked ones
+    left_out = 0
+    for frame in (60, 150, 380):  # o4 absent (parked), walking in, arrived
+        world.advance_to(frame)
+        for yaw in range(-180, 180, 4):
+            for pitch in (-20.0, 0.0, 25.0):
+                world.head.reset(math.radians(yaw), math.radians(pitch))
+                image = world.render()
+                left_out += sum(not body.drawn for body in world._bodies)
+                position, rotation = world.head.camera_pose_world()
+                world._draw_every_body()
+                full = camera.render(world.client, position, rotation, world.head.camera)
+                world.backdrop.draw_under(full, position, rotation, world.head.camera)
+                assert np.array_equal(image.rgb, full.rgb), (frame, yaw, pitch)
+                assert np.array_equal(image.depth, full.depth), (frame, yaw, pitch)
+                assert np.array_equal(image.segmentation, full.segmentation), (frame, yaw, pitch)
+    assert left_out > 0.4 * 3 * 90 * 3 * len(world.bodies)
 
 
 def test_a_world_stepped_without_rendering_keeps_no_list_of_changes(world):
