@@ -16,6 +16,7 @@ the head's azimuth in the world frame (counter-clockwise from +x).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from importlib import resources
 from typing import Sequence
 
@@ -49,6 +50,31 @@ def load_urdf(client: BulletClient, base_position: Sequence[float] = (0.0, 0.0, 
                                useFixedBase=True)
 
 
+@dataclass(frozen=True)
+class HeadFrames:
+    """Where the head's links are at one moment, world frame (arrays read-only).
+
+    Attributes
+    ----------
+    head_position : np.ndarray
+        Head centre, m, ``(3,)``.
+    head_rotation : np.ndarray
+        Head orientation, ``(3, 3)`` (its x, y, z axes as columns).
+    camera_position : np.ndarray
+        Camera link origin, m, ``(3,)``.
+    camera_rotation : np.ndarray
+        Camera link orientation, ``(3, 3)``; it looks along the first column.
+    microphones : np.ndarray
+        Microphone positions, m, ``(2, 3)``; row 0 is the LEFT ear.
+    """
+
+    head_position: np.ndarray
+    head_rotation: np.ndarray
+    camera_position: np.ndarray
+    camera_rotation: np.ndarray
+    microphones: np.ndarray
+
+
 class Head:
     """The robot head in a PyBullet world.
 
@@ -70,6 +96,12 @@ class Head:
     goes limp). PyBullet ignores the URDF velocity limit, so the speed is given to the
     motor as ``maxVelocity``; with a position gain of 1 the joint turns at that speed
     until it is within one physics step of the target, then stops on it.
+
+    Attributes
+    ----------
+    resets : int
+        How many times :meth:`reset` has put the neck somewhere at once (for whoever
+        keeps the link frames of a moment, such as ``sim.world.World.head_frames``).
     """
 
     def __init__(self, client: BulletClient, base_position: Sequence[float] = (0.0, 0.0, 0.0),
@@ -92,6 +124,8 @@ class Head:
         self._head_link = links[HEAD_LINK]
         self._mic_links = [links[LEFT_MIC_LINK], links[RIGHT_MIC_LINK]]
         self._camera_link = links[CAMERA_LINK]
+        self._frame_links = [self._head_link, self._camera_link, *self._mic_links]
+        self.resets = 0
         self._limits = {YAW_JOINT: limits[YAW_JOINT][:2], PITCH_JOINT: limits[PITCH_JOINT][:2]}
         self._max_speed = {
             YAW_JOINT: _check_speed(max_yaw_speed, YAW_JOINT, limits[YAW_JOINT][2]),
@@ -166,6 +200,7 @@ class Head:
         self.set_target(yaw, pitch)
         self.client.resetJointState(self.body_id, self._yaw_index, self._target[0], 0.0)
         self.client.resetJointState(self.body_id, self._pitch_index, self._target[1], 0.0)
+        self.resets += 1
 
     def _check_target(self, joint: str, angle: float) -> float:
         lower, upper = self._limits[joint]
@@ -209,6 +244,17 @@ class Head:
         frame.
         """
         return self._link_frame(self._head_link)
+
+    def link_frames(self) -> HeadFrames:
+        """The head's, the camera's and the microphones' frames now, from one forward
+        kinematics call (the three methods below make one each)."""
+        head, camera, left, right = self.client.getLinkStates(
+            self.body_id, self._frame_links, computeForwardKinematics=True)
+        arrays = (*_pose(head[4], head[5]), *_pose(camera[4], camera[5]),
+                  np.array([left[4], right[4]], dtype=float))
+        for array in arrays:
+            array.flags.writeable = False
+        return HeadFrames(*arrays)
 
     def camera_pose_world(self) -> tuple[np.ndarray, np.ndarray]:
         """Camera link origin, m, shape ``(3,)``, and orientation, shape ``(3, 3)``.

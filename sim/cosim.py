@@ -363,11 +363,12 @@ class CoSimulation:
         # 2. ears: the sounding sources at the microphones' poses.
         signals, sounding = self.sounds.next_frame(n, self.n_samples)
         sounding &= truth.present
-        head_position, rotation = self.head.head_pose_world()
+        frames = self.world.head_frames()
+        rotation = frames.head_rotation
         positions = np.where(truth.present[:, None], truth.position_world,
-                             head_position + _PARKED_OFFSET)
-        mics = self.head.microphone_positions_world()
-        ears = self.renderer.render_frame(signals, positions, mics, rotation, active=sounding)
+                             frames.head_position + _PARKED_OFFSET)
+        ears = self.renderer.render_frame(signals, positions, frames.microphones, rotation,
+                                          active=sounding)
         if cfg.keep_audio:
             self.audio.append(ears.astype(np.float32))
         # 3. localisation: tracks in world azimuth. The ears heard the frame while the head
@@ -457,10 +458,10 @@ class CoSimulation:
             image = self.world.render(segmentation=False)
             if self.config.keep_images:
                 self.images.append((n, image.rgb))
-            position, rotation = self.head.camera_pose_world()
-            origin, _ = self.head.head_pose_world()
-            frame = self.visual_expert.label(image.rgb, position, rotation, azimuths,
-                                             self._visual_rng, origin=origin)
+            frames = self.world.head_frames()
+            frame = self.visual_expert.label(image.rgb, frames.camera_position,
+                                             frames.camera_rotation, azimuths,
+                                             self._visual_rng, origin=frames.head_position)
             self._visual_of_track = {t.id: (int(v), bool(seen))
                                      for t, v, seen in zip(tracks, frame.labels, frame.sensed)}
         seen = [self._visual_of_track.get(t.id, (0, False)) for t in tracks]

@@ -29,7 +29,7 @@ import numpy as np
 from robot import camera as camera_module
 from robot.bullet import direct_client, pybullet, silenced_c_output
 from robot.camera import CameraImage, CameraIntrinsics
-from robot.head import Head
+from robot.head import Head, HeadFrames
 from sim import scene
 from sim.errors import InputError
 from sim.room import RoomBackdrop
@@ -171,6 +171,7 @@ class World:
         self.frame_index = 0
         self._last_image: CameraImage | None = None
         self._last_render: tuple | None = None  # (what it depended on, the image)
+        self._frames: tuple | None = None  # (frame index and head resets, HeadFrames)
         self.images_drawn = 0
         # the bounding spheres of the bodies changed since; None: too many to keep
         self._changed: list[tuple[np.ndarray, float]] | None = []
@@ -262,15 +263,23 @@ class World:
                 positions[k] = body.placed[0], body.placed[1], body.spec.source_height
         return positions
 
+    def head_frames(self) -> HeadFrames:
+        """The head's link frames at the current frame (:meth:`robot.head.Head.link_frames`),
+        computed once per frame and again after each ``head.reset``. After stepping
+        :attr:`client` from outside, use ``head.link_frames()``."""
+        key = (self.frame_index, self.head.resets)
+        if self._frames is None or self._frames[0] != key:
+            self._frames = (key, self.head.link_frames())
+        return self._frames[1]
+
     def ground_truth(self) -> GroundTruth:
         """Azimuth, distance and visibility of every object at the current frame."""
         sources = self.source_positions_world()
-        head_position, head_rotation = self.head.head_pose_world()
-        offset = sources - head_position
-        local = offset @ head_rotation  # rows: Rᵀ (p − p_head), the head frame
-        camera_position, camera_rotation = self.head.camera_pose_world()
-        in_view = camera_module.in_view(camera_position, camera_rotation, self.head.camera,
-                                        sources)  # absent objects: NaN, not in view
+        frames = self.head_frames()
+        offset = sources - frames.head_position
+        local = offset @ frames.head_rotation  # rows: Rᵀ (p − p_head), the head frame
+        in_view = camera_module.in_view(frames.camera_position, frames.camera_rotation,
+                                        self.head.camera, sources)  # absent: NaN, not in view
         return GroundTruth(
             frame_index=self.frame_index, time_s=self.time_s, object_ids=self.object_ids.copy(),
             present=self.present(), position_world=sources,
@@ -305,7 +314,8 @@ class World:
             Also return the segmentation mask (PyBullet body ids, -1 for the room and
             for nothing; see :meth:`object_id_image`).
         """
-        position, rotation = self.head.camera_pose_world()
+        frames = self.head_frames()
+        position, rotation = frames.camera_position, frames.camera_rotation
         intrinsics = intrinsics or self.head.camera
         key = (position.tobytes(), rotation.tobytes(), intrinsics, segmentation,
                self.client.getNumBodies())

@@ -142,6 +142,25 @@ def test_after_a_turn_microphones_and_camera_are_where_the_geometry_says(client,
     assert head_rotation.T @ head_rotation == pytest.approx(np.eye(3), abs=1e-9)
 
 
+def test_link_frames_are_the_poses_each_method_gives_and_read_only(client):
+    head = Head(client)
+    head.set_target(math.radians(70), math.radians(-12))
+    run_frames(client, 7)  # mid-turn
+    frames = head.link_frames()
+    head_position, head_rotation = head.head_pose_world()
+    camera_position, camera_rotation = head.camera_pose_world()
+    for got, want in ((frames.head_position, head_position), (frames.head_rotation, head_rotation),
+                      (frames.camera_position, camera_position),
+                      (frames.camera_rotation, camera_rotation),
+                      (frames.microphones, head.microphone_positions_world())):
+        assert np.array_equal(got, want)
+        with pytest.raises(ValueError):
+            got[0] = 0.0
+    resets = head.resets
+    head.reset(0.3)
+    assert head.resets == resets + 1
+
+
 def test_reset_puts_the_head_there_at_once_and_holds_it(client):
     head = Head(client)
     head.reset(1.0, -0.2)

@@ -204,6 +204,18 @@ def test_a_head_faster_than_the_urdf_allows_is_an_input_error():
     assert error.value.field == "head"
 
 
+def test_the_head_frames_are_those_of_the_current_frame(world):
+    world.head.set_target(math.radians(40))
+    for _ in range(3):
+        world.step_frame()
+        frames = world.head_frames()
+        assert frames is world.head_frames()  # one forward kinematics call per frame
+        assert np.array_equal(frames.camera_rotation, world.head.camera_pose_world()[1])
+    world.head.reset(math.radians(-60))  # and again after a reset
+    assert np.array_equal(world.head_frames().camera_rotation, world.head.camera_pose_world()[1])
+    assert not np.array_equal(world.head_frames().camera_rotation, frames.camera_rotation)
+
+
 def test_ground_truth_in_the_world_and_in_the_head_frame(world):
     truth = world.ground_truth()
     assert list(truth.object_ids) == [1, 2, 3, 4]
