@@ -131,7 +131,7 @@ class Head:
             YAW_JOINT: _check_speed(max_yaw_speed, YAW_JOINT, limits[YAW_JOINT][2]),
             PITCH_JOINT: _check_speed(max_pitch_speed, PITCH_JOINT, limits[PITCH_JOINT][2]),
         }
-        self._target = (0.0, 0.0)
+        self._target: tuple[float, float] | None = None  # none given yet
         self.set_target(0.0, 0.0)
 
     # -- limits and speeds ------------------------------------------------------------
@@ -178,9 +178,17 @@ class Head:
         ValueError
             When a target is not finite or outside its joint's limits; the message names
             the joint and the limits.
+
+        Notes
+        -----
+        The target the motors were last given is not sent again (it would be two PyBullet
+        calls to the same effect); a motor command sent to the client from outside is not
+        seen.
         """
         yaw = self._check_target(YAW_JOINT, yaw)
         pitch = self._check_target(PITCH_JOINT, pitch)
+        if (yaw, pitch) == self._target:
+            return  # the motors are given this target already
         for index, joint, angle in ((self._yaw_index, YAW_JOINT, yaw),
                                     (self._pitch_index, PITCH_JOINT, pitch)):
             self.client.setJointMotorControl2(

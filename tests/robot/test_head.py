@@ -161,6 +161,21 @@ def test_link_frames_are_the_poses_each_method_gives_and_read_only(client):
     assert head.resets == resets + 1
 
 
+def test_a_target_is_sent_to_the_motors_once_and_a_new_one_at_once(client):
+    head = Head(client)
+    sent = []
+    command = client.setJointMotorControl2
+    client.setJointMotorControl2 = lambda *a, **k: (sent.append(k["targetPosition"]),
+                                                    command(*a, **k))
+    for _ in range(5):
+        head.set_target(0.5)
+        run_frames(client, 1)
+    head.set_target(-0.2)
+    assert sent == [0.5, 0.0, -0.2, 0.0]  # yaw then pitch, each time the target changes
+    run_frames(client, 25)
+    assert head.joint_angles()[0] == pytest.approx(-0.2, abs=1e-3)
+
+
 def test_reset_puts_the_head_there_at_once_and_holds_it(client):
     head = Head(client)
     head.reset(1.0, -0.2)
