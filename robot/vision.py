@@ -454,6 +454,10 @@ class VisualLabelExpert:
         self._last = (rgb.copy(), where, detections)
         return detections
 
+    def forget_last_image(self) -> None:
+        """Make the next :meth:`detect` look at its image, even the same one again."""
+        self._last = None
+
     def _look(self, rgb: np.ndarray, position: np.ndarray, rotation: np.ndarray,
               origin: np.ndarray) -> tuple[Detection, ...]:
         """:meth:`detect` on checked inputs."""

@@ -58,7 +58,7 @@ from sim import scene
 from sim.outputs import OutputDir, atomic_write_text
 from sim.scenario import parse_scenario
 from sim.suite import add_suite_arguments, check_suite_arguments, format_summary
-from sim.world import PARKING_DEPTH_M, World
+from sim.world import World
 
 RESOLUTIONS = ((80, 60), (160, 120), (320, 240))
 HEADLINE_RESOLUTION = (160, 120)
@@ -168,26 +168,9 @@ def cases(quick: bool, rng: np.random.Generator) -> list[Case]:
 
 
 def _alone_pixels(world: World, object_ids: np.ndarray) -> list[np.ndarray]:
-    """Mask of each object rendered with every other body moved away, ``(H, W)`` bool."""
-    client = world.client
-    if len(object_ids) == 1:
-        image = world.render()
-        return [world.object_id_image(image.segmentation) == object_ids[0]]
-    poses = {uid: client.getBasePositionAndOrientation(uid)
-             for uids in world.body_uids.values() for uid in uids}
-    masks = []
-    for object_id in object_ids:
-        for other, uids in world.body_uids.items():
-            if other != object_id:
-                for uid in uids:
-                    position, orientation = poses[uid]
-                    client.resetBasePositionAndOrientation(
-                        uid, [position[0], position[1], position[2] + PARKING_DEPTH_M], orientation)
-        image = world.render()
-        masks.append(world.object_id_image(image.segmentation) == object_id)
-        for uid, (position, orientation) in poses.items():
-            client.resetBasePositionAndOrientation(uid, position, orientation)
-    return masks
+    """Mask of each object rendered with every other body parked, ``(H, W)`` bool."""
+    return [world.object_id_image(world.render_alone(object_id).segmentation) == object_id
+            for object_id in object_ids]
 
 
 def evaluate_case(case: Case, expert: VisualLabelExpert, rng: np.random.Generator) -> dict:
@@ -208,6 +191,7 @@ def evaluate_case(case: Case, expert: VisualLabelExpert, rng: np.random.Generato
     timing_rng = np.random.default_rng(0)  # the timed repeats leave the error stream alone
     elapsed_ms = math.inf
     for _ in range(TIMED_REPEATS):
+        expert.forget_last_image()  # look at the image each time, not give the last labels
         start = time.perf_counter()
         expert.label(image.rgb, position, rotation, truth.azimuth_world, timing_rng, origin=origin)
         elapsed_ms = min(elapsed_ms, 1e3 * (time.perf_counter() - start))

@@ -340,6 +340,29 @@ class World:
                            else image.segmentation.copy(),
                            frame_index=self.frame_index)
 
+    def render_alone(self, object_id: int, intrinsics: CameraIntrinsics | None = None, *,
+                     segmentation: bool = True) -> CameraImage:
+        """Render the head camera with every scene body but ``object_id``'s parked, then
+        put them back (to measure how much of an object the others hide).
+
+        Raises
+        ------
+        KeyError
+            When no scenario object has that id.
+        """
+        index = {int(o): k for k, o in enumerate(self.object_ids)}[int(object_id)]
+        others = [(body, body.placed) for k, body in enumerate(self._bodies)
+                  if k != index and body.placed is not None]
+        for body, _ in others:
+            self._note_change(body)
+            self._move(body, None)
+        try:
+            return self.render(intrinsics, segmentation=segmentation)
+        finally:
+            for body, placement in others:
+                self._move(body, placement)
+                self._note_change(body)
+
     def _cull(self, position: np.ndarray, rotation: np.ndarray,
               intrinsics: CameraIntrinsics) -> None:
         """Have the tiny renderer draw only the scene bodies that can be in view (by their

@@ -241,3 +241,8 @@ def test_the_same_image_from_the_same_pose_gives_the_same_detections_without_loo
         assert again is not first
         assert again == expert().detect(*args)
     assert [d.label for d in looker.detect(image.rgb, position, rotation, origin)] == [PERSON, FIRE]
+    # forgetting the last image makes it look at the same image again
+    kept = looker.detect(image.rgb, position, rotation, origin)
+    looker.forget_last_image()
+    anew = looker.detect(image.rgb, position, rotation, origin)
+    assert anew is not kept and anew == kept

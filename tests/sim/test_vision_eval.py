@@ -5,6 +5,8 @@ import json
 import numpy as np
 import pytest
 
+from robot.camera import CameraIntrinsics
+from robot.vision import VisionConfig, VisualLabelExpert
 from sim import vision_eval
 from sim.cli import main
 
@@ -50,6 +52,24 @@ def test_an_object_hidden_behind_another_is_scored_as_the_empty_label(quick_run)
     result = json.loads((quick_run / "vision.json").read_text())
     hidden = [o for o in result["objects"] if o["group"] == "occlusion" and o["occlusion"] > 0.99]
     assert hidden and all(o["true"] == "none" for o in hidden)
+
+
+def test_partly_hidden_objects_are_measured_as_partly_hidden(quick_run):
+    # each object's pixels alone (the others parked) against those the scene shows
+    result = json.loads((quick_run / "vision.json").read_text())
+    behind = [o["occlusion"] for o in result["objects"] if o["group"] == "occlusion"]
+    assert any(0.1 < occlusion < 0.9 for occlusion in behind)
+
+
+def test_each_timed_call_looks_at_the_image(monkeypatch):
+    expert = VisualLabelExpert(VisionConfig(), CameraIntrinsics(160, 120))
+    looks = []
+    look = expert._look
+    monkeypatch.setattr(expert, "_look", lambda *args: looks.append(1) or look(*args))
+    case = next(c for c in vision_eval.cases(True, np.random.default_rng(0))
+                if c.group == "single" and c.size == (160, 120))
+    vision_eval.evaluate_case(case, expert, np.random.default_rng(0))
+    assert len(looks) == 1 + vision_eval.TIMED_REPEATS
 
 
 def test_a_bad_seed_is_refused_before_anything_is_written(tmp_path, capsys):

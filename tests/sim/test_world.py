@@ -393,6 +393,26 @@ def test_bodies_out_of_view_are_left_out_of_the_render_and_the_image_is_the_same
     assert left_out > 0.4 * 3 * 90 * 3 * len(world.bodies)
 
 
+def test_an_object_rendered_alone_shows_what_the_others_hide_and_they_come_back():
+    d = scenario_dict()
+    d["objects"][1]["azimuth_deg"] = 24  # o2 steps in front of o1, 1.2 m from the robot
+    d["objects"][1]["body"] = {"kind": "person", "distance_m": 1.2}
+    with World(parse(d), np.random.default_rng(0)) as world:
+        world.advance_to(60)
+        world.head.reset(math.radians(27))
+        before = world.render()
+        ids = world.object_id_image(before.segmentation)
+        alone = world.object_id_image(world.render_alone(1).segmentation)
+        assert set(np.unique(alone)) == {0, 1}  # the other bodies are parked
+        assert ((ids == 1) <= (alone == 1)).all()  # alone, at least where it was seen
+        assert (alone == 1).sum() > 1.5 * (ids == 1).sum()  # o2 hides much of it
+        after = world.render()  # and the others are back where they were
+        assert np.array_equal(after.rgb, before.rgb)
+        assert np.array_equal(after.segmentation, before.segmentation)
+        with pytest.raises(KeyError):
+            world.render_alone(99)
+
+
 def test_a_world_stepped_without_rendering_keeps_no_list_of_changes(world):
     world.head.reset(0.0)
     world.advance_to(60)  # the fire flickers in view from frame 50
