@@ -470,8 +470,10 @@ class VisualLabelExpert:
         dark = _boxes(cv2.inRange(hsv, *self._dark), self._min_part_area)
         pose = (position, rotation.tolist(), origin)
 
-        counts = cv2.calcHist([classes], [0], None, [self._n_classes], [0, self._n_classes])
-        present = np.flatnonzero(counts.ravel()[1:] >= self._min_area) + 1
+        # pixels per class: most are unsaturated (0), and counting only the others is
+        # several times faster than cv2.calcHist over all of them
+        counts = np.bincount(classes[classes > 0], minlength=self._n_classes)
+        present = np.flatnonzero(counts[1:] >= self._min_area) + 1
         # hue shifted by 40° (20 OpenCV units) so that the warm hues do not wrap through 0
         warm_hue = cv2.LUT(hue, self._warm_shift) if _WARM in present else None
         detections = []
