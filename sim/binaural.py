@@ -484,6 +484,7 @@ class BinauralRenderer:
         self._all_active.setflags(write=False)
         self._window_indices: dict[tuple[int, int], np.ndarray] = {}
         self._previous: tuple | None = None  # geometry, gate and cues at the last frame's end
+        self._previous_where: tuple | None = None  # the poses they were computed from
         self._noise_context: np.ndarray | None = None
         self._noise_filters: dict[int, np.ndarray] = {}
 
@@ -559,23 +560,32 @@ class BinauralRenderer:
         if positions.shape != (self.n_sources, 3):
             raise ValueError(f"source_positions_world must have shape ({self.n_sources}, 3), "
                              f"got {positions.shape}")
-        geometry = source_geometry(positions, mic_positions_world, head_rotation,
-                                   cfg.head_radius_m)
-        if self.n_sources and np.maximum.reduce(geometry.distance) > cfg.max_distance_m:
-            i = int(np.argmax(geometry.distance))
-            raise ValueError(f"source_positions_world[{i}] is {geometry.distance[i]:.1f} m from "
-                             f"the head, beyond max_distance_m = {cfg.max_distance_m} m")
         context = self._context_length
         n_fft = 1 << int(math.ceil(math.log2(n + context)))
-        delays_s, spectra = self.head.cues(geometry, n_fft)
-        delays = delays_s * cfg.fs
-        gains = 1.0 / geometry.distance  # p(r) = p(1 m) / r
+        mics = np.asarray(mic_positions_world, dtype=float)
+        rotation = np.asarray(head_rotation, dtype=float)
+        where = (positions.tobytes(), mics.shape, mics.tobytes(), rotation.shape,
+                 rotation.tobytes(), n_fft)
+        if self._previous is not None and where == self._previous_where:
+            # sources and head where they were at the last frame's end (a still scene):
+            # the same geometry and cues
+            geometry, _, _, delays, gains, spectra = self._previous
+        else:
+            geometry = source_geometry(positions, mics, rotation, cfg.head_radius_m)
+            if self.n_sources and np.maximum.reduce(geometry.distance) > cfg.max_distance_m:
+                i = int(np.argmax(geometry.distance))
+                raise ValueError(f"source_positions_world[{i}] is {geometry.distance[i]:.1f} m "
+                                 f"from the head, beyond max_distance_m = {cfg.max_distance_m} m")
+            delays_s, spectra = self.head.cues(geometry, n_fft)
+            delays = delays_s * cfg.fs
+            gains = 1.0 / geometry.distance  # p(r) = p(1 m) / r
         if self._previous is None:
             self._previous = (geometry, gate, n_fft, delays, gains, spectra)
         geometry0, gate0, n_fft0, delays0, gains0, spectra0 = self._previous
         if n_fft0 != n_fft:
             spectra0 = self.head.cues(geometry0, n_fft)[1]
         self._previous = (geometry, gate, n_fft, delays, gains, spectra)
+        self._previous_where = where
 
         ramp = self._ramp(n)  # w_j = (j + 1) / n
         n_channels = 2 * self.n_sources

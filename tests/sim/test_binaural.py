@@ -157,6 +157,22 @@ def test_same_seed_gives_identical_output_with_noise():
     assert np.array_equal(a, b)
 
 
+def test_a_still_scene_reuses_its_cues_and_renders_what_a_new_computation_would():
+    # still, then one source walking, then the head turning, then still again
+    config = BinauralConfig(snr_db=20.0)
+    kept, fresh = (BinauralRenderer(2, config, np.random.default_rng(0)) for _ in range(2))
+    sources = [make_source("noise", FS, 70.0, np.random.default_rng(s)) for s in (1, 2)]
+    for k in range(40):
+        signals = np.stack([s.next_frame(N) for s in sources])
+        walk = 0.05 * min(max(k - 10, 0), 10)
+        mics, rotation = yaw_head_pose(np.deg2rad(3.0) * min(max(k - 20, 0), 10))
+        positions = [[2.0, 0.5 + walk, 0.0], [0.0, -1.5, 0.3]]
+        fresh._previous_where = None  # computes the cues every frame
+        a = kept.render_frame(signals, positions, mics, rotation)
+        b = fresh.render_frame(signals, positions, mics, rotation)
+        assert np.array_equal(a, b), k
+
+
 def test_diffuse_noise_level_and_coherence():
     config = BinauralConfig(snr_db=20.0, snr_reference_db_spl=60.0)
     renderer = BinauralRenderer(0, config, np.random.default_rng(3))
