@@ -603,7 +603,8 @@ class BinauralRenderer:
             self._history = line[:, n:]
             delayed = block[:n_channels, context:].reshape(self.n_sources, 2, n)
             self._delay_lines(line, delays0, delays, ramp, out=delayed)
-            delayed *= gains0[:, None, None] + (gains - gains0)[:, None, None] * ramp
+            delayed *= gains0[:, None, None] if gains is gains0 else \
+                gains0[:, None, None] + (gains - gains0)[:, None, None] * ramp
         if cfg.snr_db is not None:
             block[n_channels:, context:] = self.rng.standard_normal((2, n))
         self._context = block[:, n:] if context else block[:, :0]
@@ -641,8 +642,12 @@ class BinauralRenderer:
         """
         n = ramp.size
         # offset(j) = H - d(j), d(j) = d_prev + (d_now - d_prev) w_j; read at j + offset(j)
-        offset = (self._max_delay - delays0)[:, :, None] - (delays - delays0)[:, :, None] * ramp
-        middle = np.floor(offset[:, :, n // 2])
+        if delays is delays0:  # a still scene: one offset, and one mu, across the frame
+            offset = (self._max_delay - delays0)[:, :, None]
+            middle = np.floor(offset[:, :, 0])
+        else:
+            offset = (self._max_delay - delays0)[:, :, None] - (delays - delays0)[:, :, None] * ramp
+            middle = np.floor(offset[:, :, n // 2])
         mu = offset - middle[:, :, None]
         if np.minimum.reduce(mu, axis=None) >= -0.5 and np.maximum.reduce(mu, axis=None) < 1.5:
             # contiguous reads: one window of n + 3 samples per source and ear, gathered from
