@@ -609,12 +609,16 @@ class BinauralRenderer:
             block[n_channels:, context:] = self.rng.standard_normal((2, n))
         self._context = block[:, n:] if context else block[:, :0]
         spectrum = np.fft.rfft(block, n_fft, axis=-1)
-        ears = np.zeros((2, 2, spectrum.shape[1]), dtype=complex)  # (prev/now, ear, bin)
+        # the previous filters are the current ones in a still scene: one set, no cross-fade
+        same = spectra0 is spectra
+        # (previous/current filters, ear, bin)
+        ears = np.zeros((1 if same else 2, 2, spectrum.shape[1]), dtype=complex)
         if self.n_sources:
             per_source = spectrum[:n_channels].reshape(self.n_sources, 2, -1)
             # E_k,e = sum_s X_s,e H_k,s,e for the previous (k = 0) and current (k = 1) filters
             np.einsum("seb,seb->eb", per_source, spectra0, out=ears[0])
-            np.einsum("seb,seb->eb", per_source, spectra, out=ears[1])
+            if not same:
+                np.einsum("seb,seb->eb", per_source, spectra, out=ears[1])
         if cfg.snr_db is not None:
             noise = self._noise_spectra(n_fft)
             white = spectrum[n_channels:]
@@ -622,6 +626,8 @@ class BinauralRenderer:
             ears[:, 0] += white[0] * noise[0]
             ears[:, 1] += white[0] * noise[1] + white[1] * noise[2]
         filtered = np.fft.irfft(ears, n_fft, axis=-1)[..., context:context + n]
+        if same:
+            return filtered[0]
         # y = (1 - w) h_prev * x + w h_now * x
         return filtered[0] + (filtered[1] - filtered[0]) * ramp
 
