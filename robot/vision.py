@@ -510,11 +510,14 @@ class VisualLabelExpert:
         x, y, w, h = box
         rows = cv2.reduce(crop, 1, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()  # 255 × pixels
         columns = cv2.reduce(crop, 0, cv2.REDUCE_SUM, dtype=cv2.CV_32S).ravel()
-        total = float(rows.sum())
+        total = float(np.add.reduce(rows, dtype=np.int64))
         area = int(total) // 255
         centre_x = x + float(columns @ self._ramp[:w]) / total
         centre_y = y + float(rows @ self._ramp[:h]) / total
-        taper = float(rows[:max(1, h // 4)].mean() / rows.max())
+        top = max(1, h // 4)
+        # the mean of the top quarter's rows over the widest row (ufunc reductions: the
+        # ndarray methods add microseconds of Python to each)
+        taper = float(np.add.reduce(rows[:top], dtype=np.float64) / top / np.maximum.reduce(rows))
         fill = area / float(w * h)
         spread = 2.0 * float(cv2.meanStdDev(hue[y:y + h, x:x + w], mask=crop)[1][0, 0])
         gap = max(2, int(math.ceil(c.part_gap_fraction * h)))
