@@ -57,6 +57,7 @@ counter-clockwise from +x (+90° is to the robot's left), as everywhere in the s
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from typing import Any, Sequence
@@ -215,17 +216,29 @@ class BodySpec:
         return self.height / 2.0
 
     def path(self) -> np.ndarray:
-        """The start position then every waypoint, world (x, y), m, shape ``(k + 1, 2)``."""
-        points = [self.position] + list(self.motion.waypoints if self.motion else ())
-        return np.array(points, dtype=float)
+        """The start position then every waypoint, world (x, y), m, shape ``(k + 1, 2)``
+        (read-only)."""
+        return self._path
 
     def arrival_times(self) -> np.ndarray:
-        """When the body is at each point of :meth:`path`, s, shape ``(k + 1,)``."""
+        """When the body is at each point of :meth:`path`, s, shape ``(k + 1,)``
+        (read-only)."""
+        return self._arrivals
+
+    # computed once: the world asks for them at every frame of a walk
+    @functools.cached_property
+    def _path(self) -> np.ndarray:
+        points = [self.position] + list(self.motion.waypoints if self.motion else ())
+        return _read_only(np.array(points, dtype=float))
+
+    @functools.cached_property
+    def _arrivals(self) -> np.ndarray:
         if self.motion is None:
-            return np.zeros(1)
-        lengths = np.linalg.norm(np.diff(self.path(), axis=0), axis=1)
+            return _read_only(np.zeros(1))
+        lengths = np.linalg.norm(np.diff(self._path, axis=0), axis=1)
         # t_k = t_start + (Σ_{i<k} |p_{i+1} − p_i|) / v
-        return self.motion.start_s + np.concatenate([[0.0], np.cumsum(lengths)]) / self.motion.speed
+        return _read_only(self.motion.start_s
+                          + np.concatenate([[0.0], np.cumsum(lengths)]) / self.motion.speed)
 
     def positions_at(self, times_s: np.ndarray) -> np.ndarray:
         """World (x, y) of the body's axis at each time, m, shape ``times_s.shape + (2,)``.
@@ -252,6 +265,11 @@ class BodySpec:
         k = int(np.searchsorted(arrivals, time_s, side="right")) - 1
         step = self.path()[k + 1] - self.path()[k]
         return math.atan2(step[1], step[0])
+
+
+def _read_only(array: np.ndarray) -> np.ndarray:
+    array.flags.writeable = False
+    return array
 
 
 def person_head_radius(height: float) -> float:
