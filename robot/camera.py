@@ -140,7 +140,7 @@ def in_view(position: np.ndarray, rotation: np.ndarray, intrinsics: CameraIntrin
         Shape ``(n,)`` (or ``()``), bool; ``False`` only where none of the sphere is in view.
     """
     # in the camera link frame: x forward, y left, z up
-    x, y, z = np.moveaxis((np.asarray(centres, dtype=float) - position) @ rotation, -1, 0)
+    x, y, z = ((np.asarray(centres, dtype=float) - position) @ rotation).T
     radius = np.asarray(radius, dtype=float)
     inside = (x + radius >= intrinsics.near) & (x - radius <= intrinsics.far)
     for half_angle, lateral in ((intrinsics.horizontal_fov / 2, y), (intrinsics.vertical_fov / 2, z)):

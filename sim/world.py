@@ -284,7 +284,7 @@ class World:
             frame_index=self.frame_index, time_s=self.time_s, object_ids=self.object_ids.copy(),
             present=self.present(), position_world=sources,
             azimuth_world=np.arctan2(offset[:, 1], offset[:, 0]),
-            distance=np.linalg.norm(offset, axis=1),
+            distance=np.sqrt(np.add.reduce(offset * offset, axis=1)),  # as np.linalg.norm
             azimuth_head=np.arctan2(local[:, 1], local[:, 0]),
             elevation_head=np.arctan2(local[:, 2], np.hypot(local[:, 0], local[:, 1])),
             in_view=in_view)

@@ -9,7 +9,7 @@ import pytest
 
 from robot import geometry
 from robot.bullet import direct_client, pybullet, silenced_c_output
-from robot.camera import CameraIntrinsics, view_matrix
+from robot.camera import CameraIntrinsics, in_view, view_matrix
 from robot.head import CAMERA_LINK, HEAD_LINK, PITCH_JOINT, YAW_JOINT, Head
 
 FRAME_S = 0.02
@@ -225,3 +225,27 @@ def test_pybullet_prints_nothing_when_the_head_is_built():
     assert result.returncode == 0, result.stderr
     assert result.stdout == ""
     assert result.stderr == ""
+
+
+def test_in_view_tests_points_and_spheres_against_the_frustum():
+    intrinsics = CameraIntrinsics(width=160, height=120)  # 60° wide, 45° high
+    yaw = math.radians(40)  # a camera at (1, 2, 1) turned 40° left
+    rotation = np.array([[math.cos(yaw), -math.sin(yaw), 0.0],
+                         [math.sin(yaw), math.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    position = np.array([1.0, 2.0, 1.0])
+
+    def at(azimuth_deg, elevation_deg, distance):
+        a, e = math.radians(40 + azimuth_deg), math.radians(elevation_deg)
+        return position + distance * np.array([math.cos(e) * math.cos(a),
+                                               math.cos(e) * math.sin(a), math.sin(e)])
+
+    points = [at(0, 0, 3), at(29, 0, 3), at(31, 0, 3), at(-31, 0, 3), at(0, 21, 3),
+              at(0, -25, 3), at(0, 0, 0.04), at(0, 0, 25), at(180, 0, 3),
+              [np.nan, np.nan, np.nan]]
+    assert in_view(position, rotation, intrinsics, points).tolist() == [
+        True, True, False, False, True, False, False, False, False, False]
+    assert in_view(position, rotation, intrinsics, points[0]).shape == ()
+    # spheres 0.3 m across (2.9° at 3 m) whose centres are 1-2.6° outside reach into view
+    radii = [0.0, 0.0, 0.15, 0.15, 0.0, 0.15, 0.0, 0.0, 0.15, 0.15]
+    assert in_view(position, rotation, intrinsics, points, radii).tolist() == [
+        True, True, True, True, True, True, False, False, False, False]
