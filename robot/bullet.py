@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import os
 import sys
 from typing import Iterator
@@ -63,6 +64,26 @@ class RendererError(RuntimeError):
     """The requested renderer (the EGL plugin) cannot be used on this machine."""
 
 
+class _BoundClient(BulletClient):
+    """A :class:`BulletClient` that binds each PyBullet function to its client once.
+
+    The base class looks the function up and wraps it in a new ``functools.partial`` at
+    every call (a loop frame makes about twenty); here the first call keeps the partial
+    on the instance, so later calls find it as a plain attribute.
+    """
+
+    def __getattr__(self, name):
+        attribute = super().__getattr__(name)
+        if name == "disconnect":
+            # the kept functions carry the client's id, which a new client may be given
+            for kept in [key for key, value in self.__dict__.items()
+                         if isinstance(value, functools.partial)]:
+                del self.__dict__[kept]
+        elif isinstance(attribute, functools.partial):
+            self.__dict__[name] = attribute
+        return attribute
+
+
 def direct_client(*, egl: bool = False) -> BulletClient:
     """A new off-screen PyBullet client (``DIRECT`` mode).
 
@@ -78,7 +99,7 @@ def direct_client(*, egl: bool = False) -> BulletClient:
         When ``egl`` is asked for and the plugin cannot be loaded.
     """
     with silenced_c_output():
-        client = BulletClient(connection_mode=pybullet.DIRECT)
+        client = _BoundClient(connection_mode=pybullet.DIRECT)
     if egl:
         load_egl_plugin(client)
     return client

@@ -249,3 +249,20 @@ def test_in_view_tests_points_and_spheres_against_the_frustum():
     radii = [0.0, 0.0, 0.15, 0.15, 0.0, 0.15, 0.0, 0.0, 0.15, 0.15]
     assert in_view(position, rotation, intrinsics, points, radii).tolist() == [
         True, True, True, True, True, True, False, False, False, False]
+
+
+def test_a_client_binds_each_function_once_and_a_closed_one_reaches_no_other():
+    first = direct_client()
+    assert first.getNumBodies() == 0
+    assert first.getNumBodies is first.getNumBodies  # bound once, kept
+    with silenced_c_output():
+        first.disconnect()
+    second = direct_client()  # PyBullet may give it the closed client's id
+    try:
+        Head(second)
+        with pytest.raises(pybullet.error):
+            first.getNumBodies()
+        assert second.getNumBodies() == 1
+    finally:
+        with silenced_c_output():
+            second.disconnect()
