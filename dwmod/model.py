@@ -295,12 +295,12 @@ class DynamicWeighting:
                 counts = counts + self._now(self._memory)
         if cfg.pool_similar and self._has_memory:
             counts = counts + self._pooled(counts)
-        total = counts.sum(axis=0)
+        total = np.add.reduce(counts, axis=0)  # ufunc reductions, without the methods' wrappers
         held = counts > 0
         if cfg.category_set == "accumulated":
             self._accumulate(self._seen, held, np.logical_or)
             held = self._now(self._seen)
-        n_categories = held.sum(axis=0)
+        n_categories = np.add.reduce(held, axis=0)
 
         # Eq. (7)-(8): p(c) < K with K = 1/|C|, i.e. |c| |C| < N (exact, in counts).
         size = counts.reshape(-1)[self._flat_runs + self.n_runs * np.maximum(self._category, 0)]
@@ -335,7 +335,7 @@ class DynamicWeighting:
 
         # Algorithm 1: the object of maximal weight; Eq. (10): turn if w > threshold.
         candidates = np.where(present & eligible, weights, -np.inf)
-        best_weight = candidates.max(axis=0)
+        best_weight = np.maximum.reduce(candidates, axis=0)
         triggered = best_weight > cfg.threshold
         contenders = (candidates > cfg.threshold if cfg.selection == "newest"
                       else candidates == best_weight)
@@ -372,7 +372,8 @@ class DynamicWeighting:
                 raise ValueError(f"{name} must have shape {(B, J)}, got {value.shape}")
             arrays.append(value.T)
         labels = labels.transpose(1, 2, 0)
-        if labels.min() < 0 or (labels >= self._sizes).any():
+        if np.minimum.reduce(labels, axis=None) < 0 \
+                or np.logical_or.reduce(labels >= self._sizes, axis=None):
             raise ValueError(
                 f"labels must be in [0, label_counts) = {self.space.label_counts} per modality"
             )
@@ -403,7 +404,7 @@ class DynamicWeighting:
         # window starts afresh when the input comes back.
         # (A window that holds no vote, all L, has nothing to forget.)
         forget = present[:, None] & ~sensed & (self._votes[:, :, L] < W)   # (J, M, B)
-        if forget.any():
+        if np.logical_or.reduce(forget, axis=None):
             self._ring[:, forget] = L
             # an empty window: no label voted, all W frames "no vote" (the label axis last)
             self._votes.transpose(0, 1, 3, 2)[forget] = np.eye(1, L + 1, L, dtype=int)[0] * W
@@ -414,7 +415,7 @@ class DynamicWeighting:
         key += this_frame[:, :, :L]
         key *= L
         key += (L - 1 - labels_axis[:L])
-        winner = (L - 1) - key.max(axis=2) % L
+        winner = (L - 1) - np.maximum.reduce(key, axis=2) % L
         return np.where(sensed, winner, 0)
 
     def _now(self, table: np.ndarray) -> np.ndarray:
