@@ -9,3 +9,9 @@ def is_number(value) -> bool:
     """Whether ``value`` is a real number (int or float, numpy's included), not a bool."""
     return not isinstance(value, (bool, np.bool_)) and isinstance(
         value, (int, float, np.integer, np.floating))
+
+
+def all_finite(array: np.ndarray) -> bool:
+    """Whether every element of ``array`` is finite (the ufunc reductions themselves:
+    ``np.all`` and ``ndarray.all`` add Python-level wrappers, microseconds in a loop)."""
+    return bool(np.logical_and.reduce(np.isfinite(array), axis=None))

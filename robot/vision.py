@@ -73,7 +73,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 
 from robot.camera import CameraIntrinsics
-from robot.checks import is_number
+from robot.checks import all_finite, is_number
 from robot.label_errors import LabelFrame, check_error_rate, check_label_set, corrupt
 
 #: Class names the detector gives.
@@ -343,9 +343,9 @@ def check_image(rgb, intrinsics: CameraIntrinsics | None = None, name: str = "rg
 def _check_pose(position, rotation) -> tuple[np.ndarray, np.ndarray]:
     p = np.asarray(position, dtype=float)
     r = np.asarray(rotation, dtype=float)
-    if p.shape != (3,) or not np.all(np.isfinite(p)):
+    if p.shape != (3,) or not all_finite(p):
         raise ValueError(f"camera_position must be 3 finite numbers (m), got {position!r}")
-    if r.shape != (3, 3) or not np.all(np.isfinite(r)):
+    if r.shape != (3, 3) or not all_finite(r):
         raise ValueError(f"camera_rotation must be a finite (3, 3) rotation matrix, got shape {r.shape}")
     return p, r
 
@@ -445,7 +445,7 @@ class VisualLabelExpert:
         rgb = check_image(rgb, self.intrinsics)
         position, rotation = _check_pose(camera_position, camera_rotation)
         origin = position if origin is None else np.asarray(origin, dtype=float)
-        if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+        if origin.shape != (3,) or not all_finite(origin):
             raise ValueError(f"origin must be 3 finite numbers (m), got {origin!r}")
         where = (position.tobytes(), rotation.tobytes(), origin.tobytes())
         if self._last is not None and self._last[1] == where and np.array_equal(self._last[0], rgb):
@@ -637,7 +637,7 @@ class VisualLabelExpert:
         found = np.array([d.azimuth_world for d in detections])
         cost = np.abs(wrap_angle(tracks[:, None] - found[None, :]))
         outside = cost > self.config.gate
-        if outside.all():
+        if np.logical_and.reduce(outside, axis=None):
             return assignment
         rows, cols = linear_sum_assignment(np.where(outside, 1e3 * math.pi, cost))
         keep = ~outside[rows, cols]
@@ -688,7 +688,7 @@ def _check_azimuths(track_azimuths) -> np.ndarray:
         tracks = np.asarray(track_azimuths, dtype=float)
     except (TypeError, ValueError):
         raise ValueError(f"track_azimuths must be a 1-D array of radians, got {track_azimuths!r}") from None
-    if tracks.ndim != 1 or not np.all(np.isfinite(tracks)):
+    if tracks.ndim != 1 or not all_finite(tracks):
         raise ValueError(f"track_azimuths must be a 1-D array of finite radians, got shape "
                          f"{tracks.shape}")
     return tracks

@@ -57,6 +57,7 @@ import numpy as np
 from scipy.io import wavfile
 
 from robot import binaural_model as bm
+from robot.checks import all_finite as _all_finite
 from robot.checks import is_number as _is_number
 from sim.outputs import atomic_write_bytes
 from sim.sources import check_sampling_rate, db_spl_to_pa
@@ -158,11 +159,6 @@ class SourceGeometry(NamedTuple):
     lateral: np.ndarray
     incidence: np.ndarray
     direction_head: np.ndarray
-
-
-def _all_finite(array: np.ndarray) -> bool:
-    # the ufunc reductions themselves: ndarray.all() adds a Python-level wrapper
-    return bool(np.logical_and.reduce(np.isfinite(array), axis=None))
 
 
 def _as_array(value, shape: tuple, name: str) -> np.ndarray:
