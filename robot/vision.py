@@ -639,7 +639,12 @@ class VisualLabelExpert:
         outside = cost > self.config.gate
         if np.logical_and.reduce(outside, axis=None):
             return assignment
-        rows, cols = linear_sum_assignment(np.where(outside, 1e3 * math.pi, cost))
+        cost = np.where(outside, 1e3 * math.pi, cost)
+        if 1 in cost.shape:  # one track or one detection: the optimum is the cheapest pair
+            row, col = divmod(int(np.argmin(cost)), cost.shape[1])
+            assignment[row] = col
+            return assignment
+        rows, cols = linear_sum_assignment(cost)
         keep = ~outside[rows, cols]
         assignment[rows[keep]] = cols[keep]
         return assignment

@@ -1,7 +1,9 @@
 """The visual-label expert on rendered PyBullet scenes and on drawn images."""
 
+import itertools
 import math
 from dataclasses import replace
+from types import SimpleNamespace
 
 import cv2
 import numpy as np
@@ -246,3 +248,27 @@ def test_the_same_image_from_the_same_pose_gives_the_same_detections_without_loo
     looker.forget_last_image()
     anew = looker.detect(image.rgb, position, rotation, origin)
     assert anew is not kept and anew == kept
+
+
+def test_association_is_the_cheapest_one_to_one_within_the_gate():
+    looker = expert()
+    gate = looker.config.gate
+    rng = np.random.default_rng(0)
+
+    def score(tracks, found, columns):
+        """(-pairs within the gate, their total cost), or None when not one to one."""
+        pairs = [(t, c) for t, c in enumerate(columns)
+                 if c >= 0 and abs(tracks[t] - found[c]) <= gate]
+        if len({c for _, c in pairs}) < len(pairs) or len(pairs) < sum(c >= 0 for c in columns):
+            return None
+        return -len(pairs), sum(abs(tracks[t] - found[c]) for t, c in pairs)
+
+    for n_tracks, n_found in [(1, 1), (1, 4), (5, 1), (2, 3), (3, 2), (4, 4)] * 40:
+        tracks = rng.uniform(-0.5, 0.5, n_tracks)  # some within the gate of each other
+        found = rng.uniform(-0.5, 0.5, n_found)
+        got = looker.associate([SimpleNamespace(azimuth_world=a) for a in found], tracks)
+        # brute force over every assignment: the most pairs, then the least cost
+        best = min(key for columns in itertools.product(range(-1, n_found), repeat=n_tracks)
+                   if (key := score(tracks, found, columns)) is not None)
+        mine = score(tracks, found, got.tolist())
+        assert mine is not None and mine[0] == best[0] and mine[1] == pytest.approx(best[1])
