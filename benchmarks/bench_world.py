@@ -13,11 +13,12 @@ It prints, per 20 ms frame:
   (camera pose, matrices, ``getCameraImage`` of the bodies, RGB/depth/segmentation
   arrays, and the room cast and drawn under them by :class:`sim.room.RoomBackdrop`; the
   head alternates between the yaw and 0.01° more), and giving its last image again
-  (nothing in view changed); side by side in the same run, a bare
-  ``getCameraImage`` of the bodies alone with the same view, projection and options
-  (ratio = World.render drawing / bare), and then, with the room added as six quads for the tiny
-  renderer to draw (as the world did before the backdrop), a bare ``getCameraImage`` of
-  the whole scene, and one with shadows on (which the world does not use), for reference.
+  (nothing in view changed); side by side in the same run, a bare ``getCameraImage`` of
+  the bodies alone with the same view, projection and options, in a second world whose
+  bodies are all drawn as built (ratio = World.render drawing / bare), and then, with the
+  room added as six quads for the tiny renderer to draw (as the world did before the
+  backdrop), a bare ``getCameraImage`` of the whole scene, and one with shadows on (which
+  the world does not use), for reference.
 """
 
 from __future__ import annotations
@@ -67,9 +68,14 @@ def main() -> None:
     world.head.reset(yaw)
     world.advance_to(round(args.time / scenario.frame_s))
     client = world.client
+    # the bare renders in a world of their own, every body drawn as built: World.render
+    # leaves the bodies out of view undrawn, and that would speed up bare renders too
+    naive = World(scenario, np.random.default_rng(0))
+    naive.head.reset(yaw)
+    naive.advance_to(world.frame_index)
 
     def bare(width, height, view, projection, **options):
-        return lambda: client.getCameraImage(
+        return lambda: naive.client.getCameraImage(
             width, height, view, projection, lightDirection=camera.LIGHT_DIRECTION,
             lightAmbientCoeff=camera.LIGHT_COEFFICIENTS[0],
             lightDiffuseCoeff=camera.LIGHT_COEFFICIENTS[1],
@@ -99,7 +105,7 @@ def main() -> None:
 
     rows = [[size, *timed([ours, kept, bodies], calls)]
             for size, calls, ours, kept, bodies, _ in cases]
-    world.backdrop.build_quads(client)  # from here on the tiny renderer draws the room too
+    naive.backdrop.build_quads(naive.client)  # from here on the tiny renderer draws the room too
     for row, (_, calls, _, _, whole, shadows) in zip(rows, cases):
         row += timed([whole, shadows], calls)
 
@@ -111,6 +117,7 @@ def main() -> None:
     physics_ms = per_call_ms(bare_physics, 400)
     frame_ms = per_call_ms(world.step_frame, 400)
     world.close()
+    naive.close()
 
     print(f"scene: {args.scenario.name} at {args.time:g} s, {len(scenario.objects)} bodies, "
           f"head yaw {args.yaw:g} deg; one core, pybullet numpy={bool(pybullet.isNumpyEnabled())}")
