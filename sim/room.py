@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
+import cv2
 import numpy as np
 
 from robot import camera as camera_module
@@ -131,7 +132,10 @@ class RoomBackdrop:
         # colour by code = 8 · (axis the ray leaves through) + (which components are < 0)
         code = np.arange(24)
         axis, negative = code >> 3, (code[:, None] >> np.arange(3)) & 1
-        self._palette = as_items[2 * axis + negative[code, axis]]
+        palette = as_items[2 * axis + negative[code, axis]]
+        rgbx = np.zeros((24, 4), dtype=np.uint8)  # as 4-byte items, the fourth byte unused
+        rgbx[:, :3] = palette.view(np.uint8).reshape(24, 3)
+        self._palette4 = rgbx.view(np.uint32).ravel()
         self._floor = as_items[5]
         self._last: tuple | None = None  # (pose and intrinsics, what _cast gave for them)
 
@@ -177,16 +181,24 @@ class RoomBackdrop:
             if self.walls:
                 # leaving the box through the planes of axis k at (half_k + sign(r_k) c_k) / |r_k|,
                 # c the box centre from the camera; NaN or inf where a ray runs along a plane
+                # half |1/r| + c / r, in place (the temporaries cost as much as the sums)
                 inverse = 1.0 / rays
-                exit_ = self._half[:, None] * np.abs(inverse) + offset[:, None] * inverse
+                exit_ = np.abs(inverse)
+                exit_ *= self._half[:, None]
+                exit_ += np.multiply(offset[:, None], inverse, out=inverse)
                 tx, ty, tz = exit_
-                depth = np.fmin(np.fmin(tx, ty), tz)
+                depth = np.fmin(tx, ty)
+                np.fmin(depth, tz, out=depth)
                 # the axis left through: 0 (x), 1 (y) or 2 (z); at an edge, the first
                 not_x = tx != depth
                 axis = not_x.view(np.uint8) + (not_x & (ty != depth)).view(np.uint8)
                 negative = (rays < 0.0).view(np.uint8)
                 code = (axis << 3) | negative[0] | (negative[1] << 1) | (negative[2] << 2)
-                return depth.reshape(shape), np.take(self._palette, code).reshape(shape), None
+                # colours looked up as 4-byte items (numpy's take is several times faster
+                # on them than on 3-byte ones), then packed to RGB
+                packed = np.take(self._palette4, code).view(np.uint8).reshape(*shape, 4)
+                colour = cv2.cvtColor(packed, cv2.COLOR_RGBA2RGB).view(_RGB_ITEM)[..., 0]
+                return depth.reshape(shape), colour, None
             # the floor alone, a square
             depth = -np.float32(position[2]) / rays[2]
             seen = depth >= 0.0
