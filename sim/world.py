@@ -527,11 +527,13 @@ class World:
     def _place_bodies(self) -> None:
         robot = self.spec.robot_position
         t = self.time_s
+        before = (self.frame_index - 1) * self.frame_s  # the last frame's time_s
         for body, here in zip(self._bodies, self.present()):
             if not here:
                 placement = None
-            elif body.spec.motion is None and body.placed is not None:
-                placement = body.placed  # standing still
+            elif body.placed is not None and (body.spec.motion is None
+                                              or before >= body.spec.arrival_times()[-1]):
+                placement = body.placed  # standing still, or standing since its walk ended
             else:
                 x, y = body.spec.positions_at(t)
                 heading = body.spec.heading_at(t)
@@ -550,7 +552,9 @@ class World:
                 draws = self._rng.uniform(size=(len(body.flame_uids), 2))
                 shift = np.zeros_like(body.flame_rgb)
                 shift[:, 1] = 0.24 * draws[:, 1] - 0.12
-                colours = np.clip(body.flame_rgb * (0.75 + 0.25 * draws[:, :1]) + shift, 0.0, 1.0)
+                # clipped to [0, 1] (by the ufuncs: np.clip's wrapper costs more than they do)
+                colours = np.minimum(np.maximum(
+                    body.flame_rgb * (0.75 + 0.25 * draws[:, :1]) + shift, 0.0), 1.0)
                 for uid, colour in zip(body.flame_uids, colours.tolist()):
                     body.rgba[uid] = [*colour, 1.0]
                     if body.drawn:  # else shown in this colour when it comes into view
