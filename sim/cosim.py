@@ -265,12 +265,13 @@ class TrackSlots:
             perceived = np.ones(len(track_ids), dtype=bool)
         freed = np.zeros(self.n_slots, dtype=bool)
         slots = np.full(len(track_ids), -1, dtype=np.int64)
+        holders = self.track_of_slot.tolist()
         slot_of: dict[int, int] = {}
-        for slot, track in enumerate(self.track_of_slot.tolist()):
+        for slot, track in enumerate(holders):
             slot_of.setdefault(track, slot)
         slots[:] = [slot_of.get(int(track), -1) for track in track_ids]
         live = set(int(track) for track in track_ids)
-        alive = np.array([track in live for track in self.track_of_slot.tolist()], dtype=bool)
+        alive = np.array([track in live for track in holders], dtype=bool)
         held_now = slots >= 0
         for k in np.flatnonzero((slots < 0) & np.asarray(perceived, dtype=bool)):
             gone = (self.track_of_slot >= 0) & ~alive
