@@ -26,7 +26,15 @@ COMMANDS = {
 
 
 class _Parser(argparse.ArgumentParser):
-    """argparse, with usage errors reported as ``InputError`` (exit code 2, one line)."""
+    """argparse, with usage errors reported as ``InputError`` (exit code 2, one line).
+
+    A sub-command's description is the first paragraph of its module's docstring; the
+    reST literal marks are left out of it, as a terminal shows them as they are."""
+
+    def __init__(self, *args, description: str | None = None, **kwargs):
+        if description is not None:
+            description = description.replace("``", "")
+        super().__init__(*args, description=description, **kwargs)
 
     def error(self, message: str):  # noqa: D102 - argparse API
         self.print_usage(sys.stderr)

@@ -144,3 +144,14 @@ def test_help_options_lists_every_option(capsys):
     text = capsys.readouterr().out
     for name in ("count", "comparison", "time_index", "idle", "labelling", "selection"):
         assert name in text
+
+
+@pytest.mark.parametrize("command", ["reproduce", "render", "localise-eval", "vision-eval",
+                                     "cosim"])
+def test_help_describes_the_command_in_plain_text(command, capsys):
+    with pytest.raises(SystemExit) as stop:
+        main([command, "--help"])
+    assert stop.value.code == 0
+    text = capsys.readouterr().out
+    assert text.startswith(f"usage: dwmod {command}")
+    assert "``" not in text
