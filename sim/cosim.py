@@ -314,10 +314,10 @@ class CoSimulation:
             scenario = scenario.with_error_rate(config.error_rate)
         self.scenario = scenario
         self.config = config
-        world_seed, sound_seed, noise_seed, audio_seed, visual_seed = seed.spawn(5)
+        world_seed, sound_seed, noise_seed, audio_seed, visual_seed = run_streams(seed)
         self.world = World(scenario, np.random.default_rng(world_seed))
         self.head = self.world.head
-        self.n_samples = int(round(config.fs * scenario.frame_s))
+        self.n_samples = frame_samples(scenario, config)
         self.sounds = SoundScene(scenario, config.fs, config.levels_db_spl,
                                  sound_seed.spawn(scenario.n_objects))
         self.renderer = BinauralRenderer(
@@ -501,6 +501,49 @@ class CoSimulation:
         sensed &= present[..., None]          # no expert input for an object not perceived
         return Observations(azimuth=azimuth, labels=labels, present=present, active=active,
                             sensed=sensed)
+
+
+def run_streams(seed: np.random.SeedSequence) -> tuple[np.random.SeedSequence, ...]:
+    """The seeds of a run's five random streams: the world, the sources, the background
+    noise, the audio-label expert and the visual-label expert.
+
+    They are the first five children of ``seed`` (``seed.spawn(5)`` on a new sequence),
+    made without spawning from it, so that the same seed gives the same streams however
+    often it is asked (:func:`sound_activity` asks again).
+    """
+    return tuple(np.random.SeedSequence(seed.entropy, spawn_key=(*seed.spawn_key, k),
+                                        pool_size=seed.pool_size) for k in range(5))
+
+
+def frame_samples(scenario: Scenario, config: CosimConfig) -> int:
+    """Audio samples per frame."""
+    return int(round(config.fs * scenario.frame_s))
+
+
+def sound_activity(scenario: Scenario, config: CosimConfig,
+                   seed: np.random.SeedSequence) -> np.ndarray:
+    """Which objects' sources sound on each frame of a run, ``(n_frames, n_objects)``
+    bool: the ``FrameRecord.emitting`` of every frame of :class:`CoSimulation` with this
+    seed, computed from the sources alone.
+
+    What the sources emit depends on the run's seed and the scenario only, not on the
+    head, the experts or the strategy, so the label-level twin of many runs gets each
+    run's pauses at a fraction of a run's cost (``dwmod cosim --label-runs``). As in
+    :meth:`CoSimulation.step`, frame ``n`` sounds while its object is present in the world
+    stepped to frame ``n + 1``.
+    """
+    sound_seed = run_streams(seed)[1]
+    sounds = SoundScene(scenario, config.fs, config.levels_db_spl,
+                        sound_seed.spawn(scenario.n_objects))
+    n_samples = frame_samples(scenario, config)
+    start = np.array([o.present[0] for o in scenario.objects])
+    end = np.array([o.present[1] for o in scenario.objects])
+    emitting = np.zeros((scenario.n_frames, scenario.n_objects), dtype=bool)
+    for n in range(scenario.n_frames):
+        signals, sounding = sounds.next_frame(n, n_samples)
+        present = (start <= n + 1) & (n + 1 < end)
+        emitting[n] = sounding & present & signals.any(axis=1)
+    return emitting
 
 
 def mirror_images(azimuths: np.ndarray, tracker_mirrors, head_yaw: float) -> np.ndarray:

@@ -11,7 +11,9 @@ so far, complete, with ``"interrupted": true`` in ``metrics.json``):
 - ``metrics.json``: per strategy, head movements (mean, population variance), time on
   target, latency, fire turns within 1 s, localisation error of the attended object before
   and after the head turns to it; the real-time factor; the same scenario at the label
-  level for comparison, its sounds pausing where each run's did;
+  level for comparison (``--label-runs`` runs, as many as ``--runs`` by default), its
+  sounds pausing where the co-simulation run of the same seed's did (the label level is
+  about a hundred times cheaper per run, so it can be given many more runs);
 - ``head_yaw_<strategy>.png`` (run 0: head yaw over the objects' true azimuths),
   ``focus_timeline.png`` (mean focused object over runs, as the paper's Fig. 5);
 - ``audio_<strategy>.wav`` (run 0's ears, 16-bit, left channel first);
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import concurrent.futures as futures
 import csv
+import functools
 import io
 import json
 import math
@@ -68,7 +71,6 @@ class RunResult:
     interrupted: bool = False
     audio: np.ndarray | None = None   # (2, n) float32
     images: list | None = None        # [(frame, rgb)]
-    emitting: np.ndarray | None = None  # (T, n_objects) bool, FrameRecord.emitting
 
 
 def simulate_run(task: tuple) -> RunResult:
@@ -93,7 +95,6 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
     focus_object = np.zeros(T, dtype=np.int64)
     triggered = np.zeros(T, dtype=bool)
     true_azimuth = np.full((T, scenario.n_objects), np.nan)
-    emitting = np.zeros((T, scenario.n_objects), dtype=bool)
     attended = np.full(T, np.nan)
     labels = [m.labels for m in scenario.modalities]
     audio_m = scenario.audio_index
@@ -111,7 +112,6 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
             focus_slot[n], focus_track[n] = r.focus_slot, r.focus_track
             focus_object[n], triggered[n] = r.focus_object, r.triggered
             true_azimuth[n] = r.true_azimuth
-            emitting[n] = r.emitting
             tracks = []
             for track_id, azimuth, active, a, v, w, obj in r.tracks:
                 if track_id == r.focus_track:
@@ -140,7 +140,7 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
                      triggered[cut], true_azimuth[cut], attended[cut], log.getvalue(),
                      {k: (np.frombuffer(f, dtype=np.int32), np.frombuffer(v)) for k, (f, v) in history.items()},
                      wall,
-                     interrupted, audio, images, emitting[cut])
+                     interrupted, audio, images)
 
 
 # ------------------------------------------------------------------ metrics
@@ -362,6 +362,8 @@ def register(subparsers) -> None:
                         help="ε of both label experts (default: the scenario's)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--runs", type=int, default=1, help="runs per strategy (1)")
+    parser.add_argument("--label-runs", type=int, default=None, metavar="N",
+                        help="runs of the label-level twin in the table (default: --runs)")
     parser.add_argument("--workers", type=int, default=1, help="local processes (1)")
     parser.add_argument("--camera-every", type=int, default=1, metavar="K",
                         help="render the camera every K frames (1: 50 Hz; 5: 10 Hz)")
@@ -383,7 +385,10 @@ def _validate(args):
         raise InputError("command line", "--strategy",
                          f"unknown strategy {unknown[0] if unknown else args.strategy!r}; "
                          f"known: {', '.join(STRATEGIES)}")
-    for name, value, low in (("--runs", args.runs, 1), ("--workers", args.workers, 1),
+    if args.label_runs is None:
+        args.label_runs = args.runs
+    for name, value, low in (("--runs", args.runs, 1), ("--label-runs", args.label_runs, 1),
+                             ("--workers", args.workers, 1),
                              ("--camera-every", args.camera_every, 1), ("--seed", args.seed, 0)):
         if value < low:
             raise InputError("command line", name, f"must be >= {low}, got {value}")
@@ -453,13 +458,53 @@ def run(args) -> int:
         interrupted = True
     finally:
         bar.close()
+    activity = None
+    if not interrupted:
+        try:
+            activity = label_level_activity(scenario, config, args.seed, args.label_runs,
+                                            args.workers)
+        except KeyboardInterrupt:
+            interrupted = True
     elapsed = time.perf_counter() - started
     results.sort(key=lambda r: (strategies.index(r.strategy), r.run))
-    write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed)
+    write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed,
+                  activity)
     return 130 if interrupted else 0
 
 
-def write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed):
+def label_level_activity(scenario, config, seed: int, runs: int, workers: int) -> np.ndarray:
+    """The sound activity of each run of the label-level twin, ``(runs, n_frames,
+    n_objects)`` bool: what the sources of the co-simulation run of the same seed emit
+    (:func:`sim.cosim.sound_activity`, run ``r`` of ``--label-runs`` has the seed of
+    co-simulation run ``r``), heard through the tracks' activity hangover."""
+    from tqdm import tqdm
+
+    from sim.cosim import sound_activity
+
+    seeds = np.random.SeedSequence(seed).spawn(runs)
+    one = functools.partial(sound_activity, scenario, config)
+    bar = {"total": runs, "unit": "run", "file": sys.stderr, "leave": False, "disable": None,
+           "desc": "dwmod cosim: label level"}
+    if workers == 1:
+        emitting = list(tqdm(map(one, seeds), **bar))
+    else:
+        context = multiprocessing.get_context("spawn")
+        with futures.ProcessPoolExecutor(workers, mp_context=context,
+                                         initializer=_ignore_sigint) as pool:
+            try:
+                emitting = list(tqdm(pool.map(one, seeds, chunksize=max(1, runs // (8 * workers))),
+                                     **bar))
+            except KeyboardInterrupt:
+                pool.shutdown(wait=False, cancel_futures=True)
+                raise
+    return heard_activity(np.stack(emitting), scenario.frame_s, config.activity_hangover_s)
+
+
+def write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed,
+                  activity=None):
+    """Write the logs, metrics, figures, audio and video of the runs, and print the table;
+    ``activity`` is the label-level twin's sound activity (:func:`label_level_activity`),
+    ``None`` for a run without the twin (interrupted)."""
     from sim import figures
     from sim.binaural import write_wav
 
@@ -467,15 +512,13 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
     stats = {name: summarise_runs(scenario, runs) for name, runs in by_strategy.items() if runs}
     complete = not interrupted
     twin = {}
-    if complete:
-        # every strategy runs on the same seeds, so its sources sounded alike
-        emitting = np.stack([r.emitting for r in by_strategy[strategies[0]]])
-        activity = heard_activity(emitting, scenario.frame_s, config.activity_hangover_s)
-        twin = label_level_twin(scenario, strategies, args.seed, args.runs, model, activity)
+    if complete and activity is not None:
+        twin = label_level_twin(scenario, strategies, args.seed, len(activity), model, activity)
     frames = sum(r.yaw.size for r in results)
     wall = sum(r.wall_s for r in results)
     metrics = {
         "scenario": scenario.name, "scenario_file": scenario.source, "runs": args.runs,
+        "label_runs": len(activity) if twin else 0,
         "seed": args.seed, "error_rate": args.error_rate, "camera_every": args.camera_every,
         "workers": args.workers, "interrupted": interrupted,
         "variance": "population (ddof=0) over runs",
@@ -519,8 +562,11 @@ def format_table(metrics: dict, elapsed: float) -> str:
         return "-" if value is None or (isinstance(value, float) and math.isnan(value)) \
             else format(value, spec)
 
-    lines = [f"Scenario '{metrics['scenario']}', {metrics['runs']} run(s) per strategy, "
-             f"seed {metrics['seed']}, camera every {metrics['camera_every']} frame(s)"
+    label_runs = metrics.get("label_runs", metrics["runs"])
+    lines = [f"Scenario '{metrics['scenario']}', {metrics['runs']} run(s) per strategy"
+             + (f" (label level: {label_runs})"
+                if metrics["label_level"] and label_runs != metrics["runs"] else "")
+             + f", seed {metrics['seed']}, camera every {metrics['camera_every']} frame(s)"
              + (" — INTERRUPTED, partial results" if metrics["interrupted"] else ""),
              f"{'':<9}{'level':<7}{'moves':>9}{'variance':>11}{'on target':>11}"
              f"{'latency s':>11}{'fire<1s':>9}{'err before':>12}{'err after':>11}"]

@@ -1,5 +1,6 @@
 """The closed-loop co-simulation: one loop, its determinism, its CLI and its outputs."""
 
+import copy
 import csv
 import json
 import math
@@ -12,7 +13,8 @@ import yaml
 
 from robot.localisation import Track
 from sim.cli import main
-from sim.cosim import CosimConfig, CoSimulation, TrackSlots, mirror_images
+from sim.cosim import (CosimConfig, CoSimulation, TrackSlots, mirror_images, run_streams,
+                       sound_activity)
 from sim.cosim_run import (RunResult, format_table, heard_activity, proportion_interval,
                             summarise_runs)
 from sim.scenario import load_scenario, parse_scenario
@@ -116,6 +118,32 @@ def test_a_talker_is_silent_between_phrases_and_heard_with_a_hangover(short):
         last = np.flatnonzero(talker[:n + 1])
         gap = n - last[-1] if last.size else n + 1
         assert heard[n, 0] == (last.size > 0 and gap * short.frame_s <= 0.1)
+
+
+def test_the_sources_alone_give_the_sound_activity_of_the_loop():
+    # The label-level twin of many runs takes each run's pauses from its sources alone:
+    # the very frames the loop logs as sounding, up to where an object leaves (o2 at 100,
+    # both at the scenario's end: the world has stepped to frame n + 1 when frame n sounds).
+    leaving = copy.deepcopy(SHORT)
+    leaving["objects"][1]["present"] = [60, 100]
+    leaving["objects"][1]["labels"] = {"audio": [[60, 100, "talking"]],
+                                       "visual": [[60, 100, "person"]]}
+    scenario = parse_scenario(leaving, "leaving.yaml")
+    for seed in (2, 5):
+        loop = np.array([r.emitting for r in play(scenario, seed=seed, error_rate=0.4)])
+        alone = sound_activity(scenario, CosimConfig(error_rate=0.4), np.random.SeedSequence(seed))
+        assert alone.shape == (120, 2) and alone.dtype == bool
+        np.testing.assert_array_equal(alone, loop)
+        assert loop[98, 1] and loop[118, 0]  # sounding up to the frame before they leave
+
+
+def test_a_runs_streams_do_not_depend_on_what_was_spawned_from_its_seed():
+    seed = np.random.SeedSequence(7)
+    first = [s.generate_state(2).tolist() for s in run_streams(seed)]
+    assert first == [s.generate_state(2).tolist() for s in np.random.SeedSequence(7).spawn(5)]
+    seed.spawn(3)
+    assert first == [s.generate_state(2).tolist() for s in run_streams(seed)]
+    assert len({tuple(state) for state in first}) == 5
 
 
 def test_same_seed_same_run(short):
@@ -243,9 +271,10 @@ def short_file(tmp_path):
 
 def test_cli_outputs(tmp_path, short_file, capsys):
     assert cosim(tmp_path, short_file, "--strategy", "dynamic,reflex", "--camera-every", "5",
-                 "--video") == 0
+                 "--video", "--label-runs", "3") == 0
     table = capsys.readouterr().out
     assert "dynamic  cosim" in table and "label" in table and "real-time factor" in table
+    assert "1 run(s) per strategy (label level: 3)" in table
     out = tmp_path / "out"
     names = sorted(p.name for p in out.iterdir())
     assert names == ["audio_dynamic.wav", "audio_reflex.wav", "focus_timeline.png",
@@ -257,6 +286,7 @@ def test_cli_outputs(tmp_path, short_file, capsys):
                 "attended_error_before_deg", "attended_error_after_deg"} <= set(metrics["strategies"][name])
         assert set(metrics["label_level"][name]) >= {"mean_moves", "on_target_fraction"}
     assert "0.3 s activity hangover" in metrics["label_level_sound_activity"]
+    assert metrics["runs"] == 1 and metrics["label_runs"] == 3
     assert metrics["realtime_factor"] > 0 and metrics["interrupted"] is False
     rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
     assert rows[0][:6] == ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot"]
@@ -290,6 +320,7 @@ def test_interrupted_run_keeps_what_was_logged(tmp_path, short_file, capsys, mon
 @pytest.mark.parametrize("args, field", [
     (["--strategy", "dynamic,greedy"], "--strategy: unknown strategy 'greedy'"),
     (["--workers", "0"], "--workers: must be >= 1"),
+    (["--label-runs", "0"], "--label-runs: must be >= 1"),
     (["--error-rate", "2"], "--error-rate: must be in [0, 1]"),
 ])
 def test_bad_command_line_fails_before_any_work(tmp_path, short_file, capsys, args, field):
@@ -312,7 +343,8 @@ def test_scenario_without_objects_and_unwritable_folder(tmp_path, short_file, ca
 
 @pytest.mark.slow
 def test_results_do_not_depend_on_the_number_of_workers(tmp_path, short_file, capsys):
-    common = ["--strategy", "dynamic", "--runs", "2", "--camera-every", "5", "--error-rate", "0.4"]
+    common = ["--strategy", "dynamic", "--runs", "2", "--label-runs", "5", "--camera-every", "5",
+              "--error-rate", "0.4"]
     assert cosim(tmp_path, short_file, *common, "--workers", "1", out="one") == 0
     assert cosim(tmp_path, short_file, *common, "--workers", "2", out="two") == 0
     one = (tmp_path / "one" / "log_dynamic.csv").read_text()
@@ -321,6 +353,9 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path, short_file, ca
     m1 = json.loads((tmp_path / "one" / "metrics.json").read_text())["strategies"]["dynamic"]
     m2 = json.loads((tmp_path / "two" / "metrics.json").read_text())["strategies"]["dynamic"]
     assert m1["mean_moves"] == m2["mean_moves"] and m1["on_target_fraction"] == m2["on_target_fraction"]
+    twins = [json.loads((tmp_path / name / "metrics.json").read_text())["label_level"]
+             for name in ("one", "two")]
+    assert twins[0] == twins[1] and twins[0]["dynamic"]["mean_moves"] > 0
 
 
 def test_a_body_sets_its_own_sound_level_and_a_bad_one_is_named(tmp_path):
