@@ -528,7 +528,7 @@ def sound_activity(scenario: Scenario, config: CosimConfig,
 
     What the sources emit depends on the run's seed and the scenario only, not on the
     head, the experts or the strategy, so the label-level twin of many runs gets each
-    run's pauses at a fraction of a run's cost (``dwmod cosim --label-runs``). As in
+    run's pauses at a small fraction of a run's cost (``dwmod cosim --label-runs``). As in
     :meth:`CoSimulation.step`, frame ``n`` sounds while its object is present in the world
     stepped to frame ``n + 1``.
     """

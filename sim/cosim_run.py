@@ -12,8 +12,8 @@ so far, complete, with ``"interrupted": true`` in ``metrics.json``):
   target, latency, fire turns within 1 s, localisation error of the attended object before
   and after the head turns to it; the real-time factor; the same scenario at the label
   level for comparison (``--label-runs`` runs, as many as ``--runs`` by default), its
-  sounds pausing where the co-simulation run of the same seed's did (the label level is
-  about a hundred times cheaper per run, so it can be given many more runs);
+  sounds pausing where the co-simulation run of the same seed's did (a label-level run
+  costs a small fraction of a co-simulated one, so it can be given many more runs);
 - ``head_yaw_<strategy>.png`` (run 0: head yaw over the objects' true azimuths),
   ``focus_timeline.png`` (mean focused object over runs, as the paper's Fig. 5);
 - ``audio_<strategy>.wav`` (run 0's ears, 16-bit, left channel first);
