@@ -317,6 +317,26 @@ def test_interrupted_run_keeps_what_was_logged(tmp_path, short_file, capsys, mon
     assert "INTERRUPTED" in capsys.readouterr().out
 
 
+def test_interrupted_label_level_keeps_the_co_simulated_runs(tmp_path, short_file, capsys,
+                                                              monkeypatch):
+    from sim import cosim_run
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cosim_run, "label_level_activity", interrupted)
+    assert cosim(tmp_path, short_file, "--strategy", "dynamic", "--camera-every", "5",
+                 "--label-runs", "50") == 130
+    out = tmp_path / "out"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True and metrics["label_level"] == {}
+    assert metrics["label_runs"] == 0
+    rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
+    assert len(rows) == 1 + 120
+    table = capsys.readouterr().out
+    assert "INTERRUPTED" in table and "label level" not in table
+
+
 @pytest.mark.parametrize("args, field", [
     (["--strategy", "dynamic,greedy"], "--strategy: unknown strategy 'greedy'"),
     (["--workers", "0"], "--workers: must be >= 1"),
