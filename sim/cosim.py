@@ -536,13 +536,12 @@ def sound_activity(scenario: Scenario, config: CosimConfig,
     sounds = SoundScene(scenario, config.fs, config.levels_db_spl,
                         sound_seed.spawn(scenario.n_objects))
     n_samples = frame_samples(scenario, config)
-    start = np.array([o.present[0] for o in scenario.objects])
-    end = np.array([o.present[1] for o in scenario.objects])
-    emitting = np.zeros((scenario.n_frames, scenario.n_objects), dtype=bool)
+    present = np.zeros((scenario.n_frames, scenario.n_objects), dtype=bool)
+    present[:-1] = scenario.presence()[1:]           # in the world stepped to frame n + 1
+    emitting = np.zeros_like(present)
     for n in range(scenario.n_frames):
         signals, sounding = sounds.next_frame(n, n_samples)
-        present = (start <= n + 1) & (n + 1 < end)
-        emitting[n] = sounding & present & signals.any(axis=1)
+        emitting[n] = sounding & present[n] & signals.any(axis=1)
     return emitting
 
 

@@ -415,6 +415,13 @@ def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+def _process_pool(workers: int) -> futures.ProcessPoolExecutor:
+    """Local worker processes, started afresh (``spawn``) and deaf to Ctrl-C, which the
+    main process handles."""
+    return futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
+                                       initializer=_ignore_sigint)
+
+
 def run(args) -> int:
     scenario, strategies, config, model = _validate(args)
     from tqdm import tqdm
@@ -441,9 +448,7 @@ def run(args) -> int:
                 if result.interrupted:
                     raise KeyboardInterrupt
         else:
-            context = multiprocessing.get_context("spawn")
-            with futures.ProcessPoolExecutor(args.workers, mp_context=context,
-                                             initializer=_ignore_sigint) as pool:
+            with _process_pool(args.workers) as pool:
                 pending = [pool.submit(simulate_run, task) for task in tasks]
                 try:
                     for future in futures.as_completed(pending):
@@ -488,9 +493,7 @@ def label_level_activity(scenario, config, seed: int, runs: int, workers: int) -
     if workers == 1:
         emitting = list(tqdm(map(one, seeds), **bar))
     else:
-        context = multiprocessing.get_context("spawn")
-        with futures.ProcessPoolExecutor(workers, mp_context=context,
-                                         initializer=_ignore_sigint) as pool:
+        with _process_pool(workers) as pool:
             try:
                 emitting = list(tqdm(pool.map(one, seeds, chunksize=max(1, runs // (8 * workers))),
                                      **bar))
