@@ -18,7 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from importlib import resources
-from typing import Sequence
+from typing import NamedTuple, Sequence
+from xml.etree import ElementTree
 
 import numpy as np
 
@@ -48,6 +49,25 @@ def load_urdf(client: BulletClient, base_position: Sequence[float] = (0.0, 0.0, 
     with resources.as_file(resource) as path, silenced_c_output():
         return client.loadURDF(str(path), basePosition=list(map(float, base_position)),
                                useFixedBase=True)
+
+
+class JointLimits(NamedTuple):
+    """A revolute joint's range, rad, and velocity limit, rad/s, as the URDF gives them."""
+
+    lower: float
+    upper: float
+    velocity: float
+
+
+def yaw_joint_limits() -> JointLimits:
+    """The neck pan joint's limits, read from the URDF without loading it into a world
+    (for whoever models the head's turns elsewhere, such as the label-level twin of
+    ``dwmod cosim``); :class:`Head` reads the same from PyBullet."""
+    resource = resources.files("robot").joinpath("urdf", "head.urdf")
+    root = ElementTree.fromstring(resource.read_text(encoding="utf-8"))
+    limit = root.find(f"joint[@name='{YAW_JOINT}']/limit")
+    return JointLimits(float(limit.get("lower")), float(limit.get("upper")),
+                       float(limit.get("velocity")))
 
 
 @dataclass(frozen=True)

@@ -182,15 +182,24 @@ class HeadKinematics:
     frame_s : float
         Frame length, s.
     n_runs : int
+    yaw_range : (float, float), optional
+        The range of a neck joint that cannot turn past its stops, rad (the robot's is
+        ±180°, so a turn from 150° to -100° goes the long way, through 0°). ``None``
+        (default): turns take the shorter way round, as the paper's head does.
     """
 
-    def __init__(self, rest: float, max_speed: float | None, frame_s: float, n_runs: int):
+    def __init__(self, rest: float, max_speed: float | None, frame_s: float, n_runs: int,
+                 yaw_range: tuple[float, float] | None = None):
         self.yaw = np.full(n_runs, float(rest))
         self.max_step = None if max_speed is None else max_speed * frame_s
+        self.yaw_range = yaw_range
 
     def follow(self, order: np.ndarray) -> np.ndarray:
         """Move toward the ordered azimuths for one frame; return the new yaw."""
-        error = wrap_angle(np.asarray(order) - self.yaw)
+        if self.yaw_range is None:
+            error = wrap_angle(np.asarray(order) - self.yaw)
+        else:
+            error = np.clip(wrap_angle(np.asarray(order)), *self.yaw_range) - self.yaw
         if self.max_step is not None:
             error = np.clip(error, -self.max_step, self.max_step)
         self.yaw = wrap_angle(self.yaw + error)
@@ -215,7 +224,8 @@ class LabelRun:
 
 def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None = None,
              batch_size: int = 1000, corrupt_empty: bool = False,
-             progress=None, sound_activity: np.ndarray | None = None) -> dict[str, LabelRun]:
+             progress=None, sound_activity: np.ndarray | None = None,
+             yaw_range: tuple[float, float] | None = None) -> dict[str, LabelRun]:
     """Run the label-level closed loop: generator → model → head → what is visible.
 
     Each strategy runs on the same draws (the same seeds), so strategies are compared on
@@ -238,6 +248,8 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
     sound_activity : np.ndarray of bool, optional
         Each run's sound activity, ``(n_runs, n_frames, n_objects)``; see
         :class:`LabelGenerator`.
+    yaw_range : (float, float), optional
+        See :class:`HeadKinematics`.
 
     Returns
     -------
@@ -268,7 +280,7 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
             model = DynamicWeighting(label_counts, scenario.n_objects, len(batch), name,
                                      config, rest_azimuth=scenario.rest_azimuth)
             head = HeadKinematics(scenario.rest_azimuth, scenario.max_speed,
-                                  scenario.frame_s, len(batch))
+                                  scenario.frame_s, len(batch), yaw_range)
             focus, yaw = runs[name].focus, runs[name].yaw
             for n in range(T):
                 order = model.step(generator.observe(n, head.yaw))

@@ -10,7 +10,8 @@ import pytest
 from robot import geometry
 from robot.bullet import direct_client, pybullet, silenced_c_output
 from robot.camera import CameraIntrinsics, in_view, view_matrix
-from robot.head import CAMERA_LINK, HEAD_LINK, PITCH_JOINT, YAW_JOINT, Head
+from robot.head import (CAMERA_LINK, HEAD_LINK, PITCH_JOINT, YAW_JOINT, Head,
+                        yaw_joint_limits)
 
 FRAME_S = 0.02
 SUBSTEPS = 5
@@ -189,6 +190,13 @@ def test_a_speed_above_the_urdf_limit_is_refused(client):
         Head(client, max_yaw_speed=7.0)
     with pytest.raises(ValueError, match="neck_tilt: maximum speed"):
         Head(client, max_pitch_speed=0.0)
+
+
+def test_the_yaw_limits_read_from_the_urdf_are_pybullets(client):
+    head = Head(client)
+    limits = yaw_joint_limits()
+    assert (limits.lower, limits.upper) == head.yaw_limits
+    assert limits.velocity == head.max_yaw_speed
 
 
 def test_view_and_projection_matrices_match_pybullets_own(client):

@@ -8,7 +8,7 @@ from scipy import stats
 
 from dwmod.config import ModelConfig
 from sim.evaluation import ideal_events, summarise
-from sim.gepe import LabelGenerator, run_seeds, simulate, wrap_angle
+from sim.gepe import HeadKinematics, LabelGenerator, run_seeds, simulate, wrap_angle
 from sim.scenario import bundled_scenario_path, count_moves, load_scenario, parse_scenario
 
 
@@ -129,6 +129,22 @@ def test_head_speed_limit_delays_facing(fire):
     fast_stats = summarise(fire, instant.focus, instant.yaw)
     # o1 at 50° from rest needs 50/60 s ≈ 42 frames more than an instant turn.
     assert slow_stats["latency_frames_mean"] > fast_stats["latency_frames_mean"] + 20
+
+
+def test_a_neck_with_stops_turns_the_long_way_round():
+    # From 150° to -100°: 110° through 180° if the head can turn past it, 250° through 0°
+    # if the joint stops at ±180°, as the robot's neck does.
+    start, order, step = np.radians(150.0), np.radians(-100.0), np.radians(10.0)
+    free = HeadKinematics(start, step / 0.02, 0.02, 1)
+    stops = HeadKinematics(start, step / 0.02, 0.02, 1, yaw_range=(-np.pi, np.pi))
+    path_free = [float(np.degrees(free.follow(order)[0])) for _ in range(30)]
+    path_stops = [float(np.degrees(stops.follow(order)[0])) for _ in range(30)]
+    assert path_free[0] == pytest.approx(160.0) and path_free[10] == pytest.approx(-100.0)
+    assert path_stops[0] == pytest.approx(140.0) and path_stops[24] == pytest.approx(-100.0)
+    assert path_stops[23] == pytest.approx(-90.0) and path_stops[-1] == pytest.approx(-100.0)
+    assert all(-100.0 - 1e-9 <= y <= 150.0 for y in path_stops)
+    instant = HeadKinematics(start, None, 0.02, 1, yaw_range=(-np.pi / 2, np.pi / 2))
+    assert float(instant.follow(order)[0]) == pytest.approx(-np.pi / 2)   # held at its stop
 
 
 def test_summary_counts_moves_and_time_on_target(fire):
