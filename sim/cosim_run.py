@@ -322,25 +322,32 @@ def heard_activity(emitting: np.ndarray, frame_s: float, hangover_s: float) -> n
 
 
 def label_level_twin(scenario: Scenario, strategies, seed: int, runs: int, model,
-                     sound_activity: np.ndarray | None = None) -> dict:
+                     sound_activity: np.ndarray | None = None,
+                     yaw_range: tuple[float, float] | None = None) -> dict:
     """The same scenario, strategies and error rates at the label level (GEPE).
 
     ``sound_activity`` (``(runs, n_frames, n_objects)`` bool), when given, is each run's
     sound activity as the co-simulation heard it (see :func:`heard_activity`), so that the
     twin's sounds pause where the co-simulation's did and the reflex strategy meets the
-    same onsets; its labels follow the scenario either way.
+    same onsets; its labels follow the scenario either way. The head turns as the
+    scenario's does (``max_speed``; instant in the paper), within ``yaw_range`` if given
+    (:class:`sim.gepe.HeadKinematics`).
     """
     from sim.gepe import run_seeds, simulate
 
     twin = {}
     label = simulate(scenario, strategies, run_seeds(seed, runs), config=model,
-                     sound_activity=sound_activity)
+                     sound_activity=sound_activity, yaw_range=yaw_range)
+    true_azimuth = np.broadcast_to(scenario.azimuths, (scenario.n_frames, scenario.n_objects))
     for name, run in label.items():
-        true_azimuth = np.broadcast_to(scenario.azimuths, (scenario.n_frames, scenario.n_objects))
         results = []
         for r in range(runs):
             focus = run.focus[r].astype(np.int64)
-            results.append(RunResult(name, r, run.yaw[r].astype(float), run.yaw[r].astype(float),
+            # The motor order: the focused object's azimuth (fixed at the label level),
+            # the rest azimuth before the first turn.
+            motor = np.where(focus >= 0, scenario.azimuths[np.maximum(focus, 0)],
+                             scenario.rest_azimuth)
+            results.append(RunResult(name, r, run.yaw[r].astype(float), motor,
                                      focus, focus, np.zeros(scenario.n_frames, np.int64),
                                      np.zeros(scenario.n_frames, bool), true_azimuth,
                                      np.full(scenario.n_frames, np.nan), "", {}, 1.0))
@@ -348,6 +355,21 @@ def label_level_twin(scenario: Scenario, strategies, seed: int, runs: int, model
         twin[name] = {key: stats[key] for key in ("mean_moves", "var_moves", "on_target_fraction",
                                                   "latency_s_mean", "fire_turn_within_1s_rate")}
     return twin
+
+
+def neck_twin(scenario: Scenario, strategies, seed: int, runs: int, model,
+              sound_activity: np.ndarray | None = None) -> tuple[dict, float]:
+    """The label-level twin with the robot's neck: turns at the speed the co-simulation's
+    head has (the scenario's, or the URDF's velocity limit) and within the yaw joint's
+    range, so that its latency and fire turns include the turn itself, as the
+    co-simulation's do. Returns the twin and the speed, rad/s."""
+    from robot.head import yaw_joint_limits
+
+    limits = yaw_joint_limits()
+    speed = limits.velocity if scenario.max_speed is None else scenario.max_speed
+    neck = replace(scenario, max_speed=speed)
+    return (label_level_twin(neck, strategies, seed, runs, model, sound_activity,
+                             yaw_range=(limits.lower, limits.upper)), speed)
 
 
 # ------------------------------------------------------------------ CLI
@@ -514,9 +536,11 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
     by_strategy = {name: [r for r in results if r.strategy == name] for name in strategies}
     stats = {name: summarise_runs(scenario, runs) for name, runs in by_strategy.items() if runs}
     complete = not interrupted
-    twin = {}
+    twin, neck, neck_speed = {}, {}, None
     if complete and activity is not None:
         twin = label_level_twin(scenario, strategies, args.seed, len(activity), model, activity)
+        neck, neck_speed = neck_twin(scenario, strategies, args.seed, len(activity), model,
+                                     activity)
     frames = sum(r.yaw.size for r in results)
     wall = sum(r.wall_s for r in results)
     metrics = {
@@ -529,6 +553,10 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
         "model": asdict(model), "strategies": stats, "label_level": twin,
         "label_level_sound_activity": ("each co-simulation run's sources, with the tracks' "
                                        f"{config.activity_hangover_s:g} s activity hangover"),
+        "label_level_speed_deg_s": (None if scenario.max_speed is None
+                                    else math.degrees(scenario.max_speed)),
+        "label_level_neck": neck,
+        "label_level_neck_speed_deg_s": None if neck_speed is None else math.degrees(neck_speed),
         "realtime_factor": frames * scenario.frame_s / wall if wall > 0 else None,
     }
     header = ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot", "focus_track",
@@ -579,11 +607,13 @@ def format_table(metrics: dict, elapsed: float) -> str:
                      f"{f(s['fire_turn_within_1s_rate'], '.2f'):>9}"
                      f"{f(s['attended_error_before_deg'], '.1f'):>11}°"
                      f"{f(s['attended_error_after_deg'], '.1f'):>10}°")
-        t = metrics["label_level"].get(name)
-        if t:
-            lines.append(f"{'':<9}{'label':<7}{t['mean_moves']:>9.2f}{t['var_moves']:>11.2f}"
-                         f"{t['on_target_fraction']:>11.3f}{f(t['latency_s_mean'], '.2f'):>11}"
-                         f"{f(t['fire_turn_within_1s_rate'], '.2f'):>9}")
+        for level, key in (("label", "label_level"), ("neck", "label_level_neck")):
+            t = metrics.get(key, {}).get(name)
+            if t:
+                lines.append(f"{'':<9}{level:<7}{t['mean_moves']:>9.2f}{t['var_moves']:>11.2f}"
+                             f"{t['on_target_fraction']:>11.3f}"
+                             f"{f(t['latency_s_mean'], '.2f'):>11}"
+                             f"{f(t['fire_turn_within_1s_rate'], '.2f'):>9}")
     intervals = {name: (s["fire_turn_within_1s_ci95"], s["fire_ignitions"])
                  for name, s in metrics["strategies"].items() if s.get("fire_turn_within_1s_ci95")}
     if intervals:
@@ -593,6 +623,12 @@ def format_table(metrics: dict, elapsed: float) -> str:
         lines.append(f"fire<1s, 95 % Wilson interval{over}: "
                      + ", ".join(f"{name} {low:.2f}-{high:.2f}" + ("" if same else f" ({count})")
                                  for name, ((low, high), count) in intervals.items()))
+    if metrics.get("label_level_neck"):
+        speed = metrics.get("label_level_speed_deg_s")
+        head = "instant turns (the paper's)" if speed is None else f"turns at {speed:.0f}°/s"
+        lines.append(f"label: the label level, {head}; neck: the label level with the "
+                     f"robot's neck, {metrics['label_level_neck_speed_deg_s']:.0f}°/s within "
+                     "its joint range")
     lines.append(f"moves: turns of the motor order by more than "
                  f"{metrics['facing_tolerance_deg']:.0f}°; variance: population; facing: "
                  f"within {metrics['facing_tolerance_deg']:.0f}°; errors: localisation of the "

@@ -15,8 +15,8 @@ from robot.localisation import Track
 from sim.cli import main
 from sim.cosim import (CosimConfig, CoSimulation, TrackSlots, mirror_images, run_streams,
                        sound_activity)
-from sim.cosim_run import (RunResult, format_table, heard_activity, proportion_interval,
-                            summarise_runs)
+from sim.cosim_run import (RunResult, format_table, heard_activity, label_level_twin, neck_twin,
+                            proportion_interval, summarise_runs)
 from sim.scenario import load_scenario, parse_scenario
 
 SHORT = {
@@ -274,6 +274,7 @@ def test_cli_outputs(tmp_path, short_file, capsys):
                  "--video", "--label-runs", "3") == 0
     table = capsys.readouterr().out
     assert "dynamic  cosim" in table and "label" in table and "real-time factor" in table
+    assert "         neck " in table and "robot's neck, 344°/s" in table
     assert "1 run(s) per strategy (label level: 3)" in table
     out = tmp_path / "out"
     names = sorted(p.name for p in out.iterdir())
@@ -284,7 +285,10 @@ def test_cli_outputs(tmp_path, short_file, capsys):
     for name in ("dynamic", "reflex"):
         assert {"mean_moves", "var_moves", "on_target_fraction", "fire_turn_within_1s_rate",
                 "attended_error_before_deg", "attended_error_after_deg"} <= set(metrics["strategies"][name])
-        assert set(metrics["label_level"][name]) >= {"mean_moves", "on_target_fraction"}
+        for level in ("label_level", "label_level_neck"):
+            assert set(metrics[level][name]) >= {"mean_moves", "on_target_fraction"}
+    assert metrics["label_level_speed_deg_s"] is None          # SHORT: instant turns
+    assert metrics["label_level_neck_speed_deg_s"] == pytest.approx(math.degrees(6.0))
     assert "0.3 s activity hangover" in metrics["label_level_sound_activity"]
     assert metrics["runs"] == 1 and metrics["label_runs"] == 3
     assert metrics["realtime_factor"] > 0 and metrics["interrupted"] is False
@@ -398,6 +402,17 @@ def test_a_body_sets_its_own_sound_level_and_a_bad_one_is_named(tmp_path):
     raw["objects"][0]["body"] = {"levels_db_spl": {"talking": 400}}
     with pytest.raises(InputError, match=r"objects\[0\]\.body\.levels_db_spl\.talking: must be <= 140"):
         parse_scenario(raw, "short.yaml")
+
+
+def test_the_label_level_with_the_neck_counts_the_orders_not_the_yaw():
+    # The reflex turns to every onset whatever it sees: the same orders with instant turns
+    # and with the neck's, though the neck's head takes a while to follow each.
+    fire = load_scenario(Path(__file__).resolve().parents[2] / "data" / "scenarios" / "fire.yaml")
+    instant = label_level_twin(fire.with_error_rate(0.0), ["reflex"], 0, 3, None)["reflex"]
+    neck, speed = neck_twin(fire.with_error_rate(0.0), ["reflex"], 0, 3, None, None)
+    assert speed == 6.0 and neck["reflex"]["mean_moves"] == instant["mean_moves"] > 0
+    assert neck["reflex"]["latency_s_mean"] > instant["latency_s_mean"] + 0.1
+    assert neck["reflex"]["on_target_fraction"] < instant["on_target_fraction"]
 
 
 def test_the_fire_rate_comes_with_its_interval():
