@@ -147,6 +147,30 @@ def test_a_neck_with_stops_turns_the_long_way_round():
     assert float(instant.follow(order)[0]) == pytest.approx(-np.pi / 2)   # held at its stop
 
 
+def test_a_turn_that_takes_time_lets_the_binary_weighting_cut_it_short(fire):
+    # With the neck's 6 rad/s the view sweeps across the persons mid-turn, their
+    # categories change one by one, and Eq. (7) passes the focus at each change: most of
+    # the binary weighting's moves then start before the head has reached its last order.
+    # Eq. (9) filters those changes out; instant turns leave no time for them.
+    from dataclasses import replace
+    scenario = fire.with_error_rate(0.4)
+    neck = replace(scenario, max_speed=6.0)
+
+    def moves_and_cut_short(scenario, strategy, yaw_range):
+        run = simulate(scenario, strategy, run_seeds(0, 100), yaw_range=yaw_range)[strategy]
+        focus = run.focus.astype(int)
+        motor = np.where(focus >= 0, fire.azimuths[np.maximum(focus, 0)], fire.rest_azimuth)
+        moves = np.abs(wrap_angle(np.diff(motor, axis=1))) > np.radians(10.0)
+        behind = np.abs(wrap_angle(run.yaw[:, :-1] - motor[:, :-1])) > np.radians(10.0)
+        return moves.sum() / 100, (moves & behind).sum() / 100
+
+    instant_moves, instant_cut = moves_and_cut_short(scenario, "binary", None)
+    neck_moves, neck_cut = moves_and_cut_short(neck, "binary", (-np.pi, np.pi))
+    assert instant_cut == 0 and neck_moves > 2 * instant_moves and neck_cut > neck_moves / 2
+    dynamic_moves, dynamic_cut = moves_and_cut_short(neck, "dynamic", (-np.pi, np.pi))
+    assert dynamic_moves < instant_moves / 3 and dynamic_cut < 0.5
+
+
 def test_summary_counts_moves_and_time_on_target(fire):
     focus = np.asarray(fire.ideal_focus)[None].astype(np.int8)
     yaw = np.where(focus >= 0, fire.azimuths[np.maximum(focus, 0)], fire.rest_azimuth)
