@@ -343,11 +343,9 @@ def label_level_twin(scenario: Scenario, strategies, seed: int, runs: int, model
         results = []
         for r in range(runs):
             focus = run.focus[r].astype(np.int64)
-            # The motor order: the focused object's azimuth (fixed at the label level),
-            # the rest azimuth before the first turn.
-            motor = np.where(focus >= 0, scenario.azimuths[np.maximum(focus, 0)],
-                             scenario.rest_azimuth)
-            results.append(RunResult(name, r, run.yaw[r].astype(float), motor,
+            # the order, not the yaw: a head with a finite speed moves a little each frame
+            results.append(RunResult(name, r, run.yaw[r].astype(float),
+                                     scenario.order_azimuth(focus),
                                      focus, focus, np.zeros(scenario.n_frames, np.int64),
                                      np.zeros(scenario.n_frames, bool), true_azimuth,
                                      np.full(scenario.n_frames, np.nan), "", {}, 1.0))

@@ -51,9 +51,7 @@ def facing_ideal(scenario: Scenario, yaw: np.ndarray,
     yaw : np.ndarray
         Head yaw, world radians, ``(n_runs, n_frames)``.
     """
-    target = np.where(scenario.ideal_focus >= 0,
-                      scenario.azimuths[np.maximum(scenario.ideal_focus, 0)],
-                      scenario.rest_azimuth)
+    target = scenario.order_azimuth(scenario.ideal_focus)
     # |wrap(yaw - θ)| <= tol  ⇔  cos(yaw - θ) >= cos(tol), for tol <= π
     return np.cos(np.asarray(yaw, dtype=float) - target) >= np.cos(tolerance) - 1e-12
 

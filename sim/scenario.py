@@ -161,6 +161,12 @@ class Scenario:
         """World azimuth of every object, radians, shape ``(n_objects,)``."""
         return np.array([o.azimuth for o in self.objects], dtype=float)
 
+    def order_azimuth(self, focus) -> np.ndarray:
+        """The motor order of a focus at the label level: the focused object's azimuth,
+        the rest azimuth where the focus is -1; radians, the shape of ``focus``."""
+        focus = np.asarray(focus)
+        return np.where(focus >= 0, self.azimuths[np.maximum(focus, 0)], self.rest_azimuth)
+
     @property
     def ideal_moves(self) -> int:
         """Head movements of the ideal schedule: the number of changes of target."""

@@ -159,7 +159,7 @@ def test_a_turn_that_takes_time_lets_the_binary_weighting_cut_it_short(fire):
     def moves_and_cut_short(scenario, strategy, yaw_range):
         run = simulate(scenario, strategy, run_seeds(0, 100), yaw_range=yaw_range)[strategy]
         focus = run.focus.astype(int)
-        motor = np.where(focus >= 0, fire.azimuths[np.maximum(focus, 0)], fire.rest_azimuth)
+        motor = fire.order_azimuth(focus)
         moves = np.abs(wrap_angle(np.diff(motor, axis=1))) > np.radians(10.0)
         behind = np.abs(wrap_angle(run.yaw[:, :-1] - motor[:, :-1])) > np.radians(10.0)
         return moves.sum() / 100, (moves & behind).sum() / 100
