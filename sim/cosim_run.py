@@ -13,7 +13,8 @@ so far, complete, with ``"interrupted": true`` in ``metrics.json``):
   and after the head turns to it; the real-time factor; the same scenario at the label
   level for comparison (``--label-runs`` runs, as many as ``--runs`` by default), its
   sounds pausing where the co-simulation run of the same seed's did (a label-level run
-  costs a small fraction of a co-simulated one, so it can be given many more runs);
+  costs a small fraction of a co-simulated one, so it can be given many more runs), once
+  with the paper's instant turns and once with the robot's neck (its speed and range);
 - ``head_yaw_<strategy>.png`` (run 0: head yaw over the objects' true azimuths),
   ``focus_timeline.png`` (mean focused object over runs, as the paper's Fig. 5);
 - ``audio_<strategy>.wav`` (run 0's ears, 16-bit, left channel first);
