@@ -334,7 +334,7 @@ def test_interrupted_label_level_keeps_the_co_simulated_runs(tmp_path, short_fil
     out = tmp_path / "out"
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["interrupted"] is True and metrics["label_level"] == {}
-    assert metrics["label_runs"] == 0
+    assert metrics["label_level_neck"] == {} and metrics["label_runs"] == 0
     rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
     assert len(rows) == 1 + 120
     table = capsys.readouterr().out
