@@ -10,8 +10,7 @@ import pytest
 from robot import geometry
 from robot.bullet import direct_client, pybullet, silenced_c_output
 from robot.camera import CameraIntrinsics, in_view, view_matrix
-from robot.head import (CAMERA_LINK, HEAD_LINK, PITCH_JOINT, YAW_JOINT, Head,
-                        yaw_joint_limits)
+from robot.head import CAMERA_LINK, HEAD_LINK, PITCH_JOINT, YAW_JOINT, Head
 
 FRAME_S = 0.02
 SUBSTEPS = 5
@@ -193,6 +192,8 @@ def test_a_speed_above_the_urdf_limit_is_refused(client):
 
 
 def test_the_yaw_limits_read_from_the_urdf_are_pybullets(client):
+    from robot.head import yaw_joint_limits
+
     head = Head(client)
     limits = yaw_joint_limits()
     assert (limits.lower, limits.upper) == head.yaw_limits
