@@ -8,7 +8,8 @@ data flows, one object per stage:
 2. **ears** — each sounding object's source emits a frame, rendered at the two
    microphones from their PyBullet poses (:class:`sim.binaural.BinauralRenderer`);
 3. **localisation** — GCC-PHAT/ILD cues and Kalman tracks in world azimuth
-   (:class:`robot.localisation.LocalisationExpert`);
+   (:class:`robot.localisation.LocalisationExpert`), or, to measure the loop without
+   its errors, ground-truth tracks (``localiser="oracle"``, :class:`OracleTracks`);
 4. **audio labels** — the sound class behind each track, with errors at ε(a)
    (:class:`robot.audio_labels.AudioLabelExpert`);
 5. **eyes** — every ``camera_every`` frames the head camera renders and the visual
@@ -36,7 +37,7 @@ import numpy as np
 from dwmod import DynamicWeighting, ModelConfig, Observations
 from robot.audio_labels import AudioLabelConfig, AudioLabelExpert
 from robot.binaural_model import head_yaw_from_rotation, mirror_azimuth
-from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfig
+from robot.localisation import LocalisationExpert, LocaliserConfig, Track, TrackerConfig
 from robot.vision import VisionConfig, VisualLabelExpert
 from sim.binaural import BinauralConfig, BinauralRenderer
 from sim.gepe import wrap_angle
@@ -48,6 +49,8 @@ from sim.world import World
 DEFAULT_LEVELS_DB_SPL = {kind: cls.typical_level_db_spl for kind, cls in SOURCE_CLASSES.items()}
 #: Where an absent object's (silent) source is parked for the renderer, m, from the head.
 _PARKED_OFFSET = np.array([3.0, 0.0, 0.0])
+#: Where the loop's tracks can come from (``CosimConfig.localiser``).
+LOCALISERS = ("binaural", "oracle")
 
 
 @dataclass(frozen=True)
@@ -87,6 +90,10 @@ class CosimConfig:
         A track counts as sounding until this long after its last measurement, s (for
         the sound onsets the reflex strategy reacts to); an object is present to the
         model while its track sounds or the camera sees it.
+    localiser : {"binaural", "oracle"}
+        Where the tracks come from: the localisation expert on the ear signals
+        (default), or the ground truth (:class:`OracleTracks`), so that what the rest of
+        the loop does with perfect localisation can be measured against it.
     keep_audio : bool
         Keep the ear signals of the run (for the WAV file).
     keep_images : bool
@@ -105,6 +112,7 @@ class CosimConfig:
     truth_gate: float = math.radians(20.0)
     reid_gate: float = math.radians(10.0)
     activity_hangover_s: float = 0.3
+    localiser: str = "binaural"
     keep_audio: bool = False
     keep_images: bool = False
 
@@ -122,6 +130,9 @@ class CosimConfig:
                              f"got {self.camera_every!r}")
         if isinstance(self.n_slots, bool) or not isinstance(self.n_slots, int) or self.n_slots < 1:
             raise ValueError(f"CosimConfig.n_slots must be an integer >= 1, got {self.n_slots!r}")
+        if self.localiser not in LOCALISERS:
+            raise ValueError(f"CosimConfig.localiser must be one of {', '.join(LOCALISERS)}, "
+                             f"got {self.localiser!r}")
 
 
 @dataclass(frozen=True)
@@ -297,6 +308,48 @@ class TrackSlots:
         return slots, freed
 
 
+class OracleTracks:
+    """Ground-truth tracks, in place of the localisation expert's: one per object from the
+    first frame it emits while present, at its true world azimuth, measured (``active``)
+    on the frames it emits and kept through its pauses until it leaves. An object that
+    comes back is a new track. Every other stage of the loop is unchanged, so the
+    difference from a run with the expert's tracks is what localisation and tracking do
+    to the behaviour.
+
+    Parameters
+    ----------
+    n_objects : int
+    frame_s : float
+    """
+
+    def __init__(self, n_objects: int, frame_s: float):
+        self.frame_s = frame_s
+        self._id = np.zeros(n_objects, dtype=np.int64)        # 0: no track now
+        self._born = np.zeros(n_objects, dtype=np.int64)
+        self._last = np.zeros(n_objects, dtype=np.int64)
+        self._next_id = 1
+        self._frame = 0
+
+    def process(self, truth, emitting: np.ndarray) -> tuple[Track, ...]:
+        """The tracks of this frame from the world's ground truth and which objects emit
+        sound now ``(n_objects,)`` bool, by id."""
+        n = self._frame
+        self._frame += 1
+        self._id[~truth.present] = 0
+        heard = np.asarray(emitting, dtype=bool) & truth.present
+        for k in np.flatnonzero(heard & (self._id == 0)):
+            self._id[k], self._born[k] = self._next_id, n
+            self._next_id += 1
+        self._last[heard] = n
+        dt = self.frame_s
+        tracks = [Track(id=int(self._id[k]), azimuth_world=float(truth.azimuth_world[k]),
+                        variance=0.0, rate=0.0, active=bool(heard[k]),
+                        front_back_resolved=True, age_s=(n - self._born[k]) * dt,
+                        silent_s=(n - self._last[k]) * dt)
+                  for k in np.flatnonzero(self._id)]
+        return tuple(sorted(tracks, key=lambda t: t.id))
+
+
 class CoSimulation:
     """One co-simulation run of a physical scenario.
 
@@ -325,8 +378,12 @@ class CoSimulation:
             BinauralConfig(fs=config.fs, snr_db=config.snr_db,
                            snr_reference_db_spl=config.snr_reference_db_spl),
             np.random.default_rng(noise_seed))
-        self.localiser = LocalisationExpert(LocaliserConfig(fs=config.fs),
-                                            TrackerConfig(frame_s=scenario.frame_s))
+        self.localiser = self.oracle = None
+        if config.localiser == "oracle":
+            self.oracle = OracleTracks(scenario.n_objects, scenario.frame_s)
+        else:
+            self.localiser = LocalisationExpert(LocaliserConfig(fs=config.fs),
+                                                TrackerConfig(frame_s=scenario.frame_s))
         self._audio_m = scenario.audio_index
         self._visual_m = scenario.visual_index
         rates = scenario.error_rate_table()                     # (J, M, L)
@@ -378,8 +435,12 @@ class CoSimulation:
         yaw = head_yaw_from_rotation(rotation)
         previous = yaw if self._last_yaw is None else self._last_yaw
         self._last_yaw = yaw
-        tracks = self.localiser.process(
-            ears, float(wrap_angle(previous + 0.5 * wrap_angle(yaw - previous)))).tracks
+        emitting = sounding & signals.any(axis=1)
+        if self.oracle is not None:
+            tracks = self.oracle.process(truth, emitting)
+        else:
+            tracks = self.localiser.process(
+                ears, float(wrap_angle(previous + 0.5 * wrap_angle(yaw - previous)))).tracks
         azimuths = np.array([t.azimuth_world for t in tracks], dtype=float)
         mirrors = mirror_images(azimuths, [t.mirror_world for t in tracks], yaw)
         followed = self._followed_objects(azimuths, mirrors, truth, sounding)
@@ -422,7 +483,7 @@ class CoSimulation:
                            focus_object=focus_object, triggered=bool(order.triggered[0]),
                            tracks=tuple(records),
                            true_azimuth=np.where(truth.present, truth.azimuth_world, np.nan),
-                           emitting=sounding & signals.any(axis=1))
+                           emitting=emitting)
 
     # ------------------------------------------------------------------ stages
     def _followed_objects(self, azimuths: np.ndarray, mirrors: np.ndarray, truth,

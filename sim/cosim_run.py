@@ -388,6 +388,10 @@ def register(subparsers) -> None:
     parser.add_argument("--workers", type=int, default=1, help="local processes (1)")
     parser.add_argument("--camera-every", type=int, default=1, metavar="K",
                         help="render the camera every K frames (1: 50 Hz; 5: 10 Hz)")
+    parser.add_argument("--localiser", choices=("binaural", "oracle"), default="binaural",
+                        help="where the tracks come from: the localisation expert on the ears "
+                             "(binaural, the default) or the ground truth (oracle), to measure "
+                             "the loop without localisation errors")
     parser.add_argument("--out", default="runs/cosim", metavar="DIR")
     parser.add_argument("--video", action="store_true", help="write video.mp4 of run 0")
     parser.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
@@ -422,7 +426,7 @@ def _validate(args):
     check_writable(args.out)
     from sim.cosim import _one_rate
 
-    config = CosimConfig(model=model, camera_every=args.camera_every)
+    config = CosimConfig(model=model, camera_every=args.camera_every, localiser=args.localiser)
     try:
         rates = scenario.error_rate_table()
         for m, modality in enumerate(scenario.modalities):
@@ -546,6 +550,7 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
         "scenario": scenario.name, "scenario_file": scenario.source, "runs": args.runs,
         "label_runs": len(activity) if twin else 0,
         "seed": args.seed, "error_rate": args.error_rate, "camera_every": args.camera_every,
+        "localiser": config.localiser,
         "workers": args.workers, "interrupted": interrupted,
         "variance": "population (ddof=0) over runs",
         "facing_tolerance_deg": math.degrees(FACING_TOLERANCE),
@@ -597,6 +602,8 @@ def format_table(metrics: dict, elapsed: float) -> str:
              + (f" (label level: {label_runs})"
                 if metrics["label_level"] and label_runs != metrics["runs"] else "")
              + f", seed {metrics['seed']}, camera every {metrics['camera_every']} frame(s)"
+             + (", ground-truth tracks (--localiser oracle)"
+                if metrics.get("localiser") == "oracle" else "")
              + (" — INTERRUPTED, partial results" if metrics["interrupted"] else ""),
              f"{'':<9}{'level':<7}{'moves':>9}{'variance':>11}{'on target':>11}"
              f"{'latency s':>11}{'fire<1s':>9}{'err before':>12}{'err after':>11}"]

@@ -13,8 +13,8 @@ import yaml
 
 from robot.localisation import Track
 from sim.cli import main
-from sim.cosim import (CosimConfig, CoSimulation, TrackSlots, mirror_images, run_streams,
-                       sound_activity)
+from sim.cosim import (CosimConfig, CoSimulation, OracleTracks, TrackSlots, mirror_images,
+                       run_streams, sound_activity)
 from sim.cosim_run import (RunResult, format_table, heard_activity, label_level_twin, neck_twin,
                             proportion_interval, summarise_runs)
 from sim.scenario import load_scenario, parse_scenario
@@ -135,6 +135,36 @@ def test_the_sources_alone_give_the_sound_activity_of_the_loop():
         assert alone.shape == (120, 2) and alone.dtype == bool
         np.testing.assert_array_equal(alone, loop)
         assert loop[98, 1] and loop[118, 0]  # sounding up to the frame before they leave
+
+
+def test_oracle_tracks_follow_the_sources_from_their_first_sound_until_they_leave():
+    # One track per object, at its true azimuth, from the first frame it emits while
+    # present; measured on the frames it emits, kept through its pauses, ended when it
+    # leaves; back again, a new track.
+    present = np.array([True, False])
+    truth = SimpleNamespace(present=present, azimuth_world=np.array([0.5, -1.0]))
+    oracle = OracleTracks(2, 0.02)
+    assert oracle.process(truth, np.array([False, True])) == ()       # o2 not there yet
+    first = oracle.process(truth, np.array([True, False]))
+    assert [(t.id, t.azimuth_world, t.active, t.silent_s) for t in first] == [(1, 0.5, True, 0.0)]
+    assert first[0].front_back_resolved and math.isnan(first[0].mirror_world)
+    paused = oracle.process(truth, np.array([False, False]))
+    assert [(t.id, t.active) for t in paused] == [(1, False)]
+    assert paused[0].silent_s == pytest.approx(0.02) and paused[0].age_s == pytest.approx(0.02)
+    truth.present = np.array([False, True])
+    assert [t.id for t in oracle.process(truth, np.array([True, True]))] == [2]
+    truth.present = np.array([True, True])
+    again = oracle.process(truth, np.array([True, False]))
+    assert [(t.id, t.azimuth_world) for t in again] == [(2, -1.0), (3, 0.5)]
+
+
+def test_with_oracle_tracks_the_loop_follows_the_sources_exactly(short):
+    records = play(short, localiser="oracle", frames=100)
+    tracked = [{round(math.degrees(t[1]), 6) for t in r.tracks} for r in records]
+    assert set().union(*tracked) == {60.0, 80.0}                  # the talkers, nowhere else
+    assert round(math.degrees(records[-1].head_yaw)) in (60, 80)
+    with pytest.raises(ValueError, match="CosimConfig.localiser must be one of binaural, oracle"):
+        CosimConfig(localiser="perfect")
 
 
 def test_a_runs_streams_do_not_depend_on_what_was_spawned_from_its_seed():
@@ -299,6 +329,18 @@ def test_cli_outputs(tmp_path, short_file, capsys):
     sounding = np.array([[int(v) for v in row[-2:]] for row in rows[1:]])
     assert sounding[:60, 1].sum() == 0 and sounding[60:, 1].any()   # o2 from frame 60
     assert (out / "video.mp4").stat().st_size > 10_000
+
+
+def test_cli_runs_the_loop_on_oracle_tracks(tmp_path, short_file, capsys):
+    assert cosim(tmp_path, short_file, "--strategy", "dynamic", "--camera-every", "5",
+                 "--localiser", "oracle") == 0
+    assert "ground-truth tracks (--localiser oracle)" in capsys.readouterr().out
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["localiser"] == "oracle"
+    with pytest.raises(SystemExit):
+        cosim(tmp_path, short_file, "--localiser", "perfect", out="bad")
+    assert "invalid choice: 'perfect'" in capsys.readouterr().err
+    assert not (tmp_path / "bad").exists()
 
 
 def test_interrupted_run_keeps_what_was_logged(tmp_path, short_file, capsys, monkeypatch):
