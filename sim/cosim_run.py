@@ -388,6 +388,7 @@ def register(subparsers) -> None:
     parser.add_argument("--workers", type=int, default=1, help="local processes (1)")
     parser.add_argument("--camera-every", type=int, default=1, metavar="K",
                         help="render the camera every K frames (1: 50 Hz; 5: 10 Hz)")
+    # sim.cosim.LOCALISERS, spelled out: the parser is built without importing PyBullet
     parser.add_argument("--localiser", choices=("binaural", "oracle"), default="binaural",
                         help="where the tracks come from: the localisation expert on the ears "
                              "(binaural, the default) or the ground truth (oracle), to measure "

@@ -343,6 +343,14 @@ def test_cli_runs_the_loop_on_oracle_tracks(tmp_path, short_file, capsys):
     assert not (tmp_path / "bad").exists()
 
 
+def test_the_command_line_offers_every_localiser(capsys):
+    from sim.cosim import LOCALISERS
+
+    with pytest.raises(SystemExit):
+        main(["cosim", "--help"])
+    assert "--localiser {" + ",".join(LOCALISERS) + "}" in capsys.readouterr().out
+
+
 def test_interrupted_run_keeps_what_was_logged(tmp_path, short_file, capsys, monkeypatch):
     from sim import cosim as loop
 
