@@ -39,14 +39,18 @@ CAMERA_LINK = "camera_link"
 MOTOR_FORCE_NM = 20.0
 
 
+def _urdf_resource():
+    """The head URDF, package data, found through :mod:`importlib.resources` (never
+    relative to the working directory)."""
+    return resources.files("robot").joinpath("urdf", "head.urdf")
+
+
 def load_urdf(client: BulletClient, base_position: Sequence[float] = (0.0, 0.0, 0.0)) -> int:
     """Load the head URDF (package data) with a fixed base; return its body unique id.
 
-    The file is found through :mod:`importlib.resources`, never relative to the working
-    directory; PyBullet's C-level output while loading is silenced.
+    PyBullet's C-level output while loading is silenced.
     """
-    resource = resources.files("robot").joinpath("urdf", "head.urdf")
-    with resources.as_file(resource) as path, silenced_c_output():
+    with resources.as_file(_urdf_resource()) as path, silenced_c_output():
         return client.loadURDF(str(path), basePosition=list(map(float, base_position)),
                                useFixedBase=True)
 
@@ -63,8 +67,7 @@ def yaw_joint_limits() -> JointLimits:
     """The neck pan joint's limits, read from the URDF without loading it into a world
     (for whoever models the head's turns elsewhere, such as the label-level twin of
     ``dwmod cosim``); :class:`Head` reads the same from PyBullet."""
-    resource = resources.files("robot").joinpath("urdf", "head.urdf")
-    root = ElementTree.fromstring(resource.read_text(encoding="utf-8"))
+    root = ElementTree.fromstring(_urdf_resource().read_text(encoding="utf-8"))
     limit = root.find(f"joint[@name='{YAW_JOINT}']/limit")
     return JointLimits(float(limit.get("lower")), float(limit.get("upper")),
                        float(limit.get("velocity")))
