@@ -18,15 +18,27 @@ from sim.errors import InputError
 
 
 def check_writable(directory: str | os.PathLike, field: str = "--out") -> Path:
-    """Fail early, with a clear message, when ``directory`` cannot be created or written."""
+    """Fail early, with a clear message, when ``directory`` cannot be created or written.
+
+    The folder, or the nearest of its parents that exists, is tried by creating (and
+    removing) a file in it: permission bits alone do not tell (root passes every
+    ``os.access`` test, and pseudo and read-only file systems refuse what they allow).
+    """
     path = Path(directory)
     if path.exists() and not path.is_dir():
         raise InputError("command line", field, f"{path} exists and is not a folder")
     parent = path
     while not parent.exists():
         parent = parent.parent
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise InputError("command line", field, f"cannot write to {parent}")
+    if not parent.is_dir():
+        raise InputError("command line", field, f"cannot create {path}: {parent} is not a folder")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".dwmod-probe-", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as error:
+        raise InputError("command line", field,
+                         f"cannot write to {parent}: {error.strerror or error}") from None
     return path
 
 
@@ -70,11 +82,16 @@ class OutputDir:
 
     def __init__(self, directory: str | os.PathLike, field: str = "--out"):
         self.directory = check_writable(directory, field)
+        self._field = field
         self._staging: Path | None = None
 
     def __enter__(self) -> "OutputDir":
-        self.directory.mkdir(parents=True, exist_ok=True)
-        self._staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=self.directory))
+        try:
+            self.directory.mkdir(parents=True, exist_ok=True)
+            self._staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=self.directory))
+        except OSError as error:  # the folder changed since check_writable
+            raise InputError("command line", self._field,
+                             f"cannot write to {self.directory}: {error.strerror or error}") from None
         return self
 
     def path(self, name: str) -> Path:

@@ -415,6 +415,44 @@ def test_scenario_without_objects_and_unwritable_folder(tmp_path, short_file, ca
     assert "--out" in capsys.readouterr().err
 
 
+def test_a_folder_that_refuses_files_is_refused_before_any_work(tmp_path, short_file, capsys,
+                                                                 monkeypatch):
+    """Permission bits can allow what the file system refuses (as root they allow
+    everything; /proc and read-only mounts refuse): the folder is tried with a file."""
+    import tempfile
+
+    import sim.cosim_run
+
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    make = tempfile.mkstemp
+
+    def refuse(*args, dir=None, **kwargs):
+        if dir is not None and Path(dir) == locked:
+            raise PermissionError(13, "Permission denied")
+        return make(*args, dir=dir, **kwargs)
+
+    def no_run(task):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(tempfile, "mkstemp", refuse)
+    monkeypatch.setattr(sim.cosim_run, "simulate_run", no_run)
+    assert main(["cosim", str(short_file), "--out", str(locked / "out"), "--workers", "1"]) == 2
+    assert f"--out: cannot write to {locked}: Permission denied" in capsys.readouterr().err
+    assert list(locked.iterdir()) == []
+
+
+def test_a_folder_that_fails_at_writing_time_gives_a_clear_error(tmp_path):
+    from sim.errors import InputError
+    from sim.outputs import OutputDir
+
+    out = OutputDir(tmp_path / "a" / "b")
+    (tmp_path / "a").write_text("")              # the folder's parent became a file since
+    with pytest.raises(InputError, match=f"--out: cannot write to {tmp_path / 'a' / 'b'}"):
+        with out:
+            pass
+
+
 @pytest.mark.slow
 def test_results_do_not_depend_on_the_number_of_workers(tmp_path, short_file, capsys):
     common = ["--strategy", "dynamic", "--runs", "2", "--label-runs", "5", "--camera-every", "5",
