@@ -3,8 +3,9 @@
 Each run is one :class:`sim.cosim.CoSimulation` of the scenario, seeded with its own child
 of ``np.random.SeedSequence(seed).spawn(runs)``; every strategy runs on the same seeds.
 Runs are independent, so they go to ``--workers`` local processes and the results do not
-depend on how many there are. Written to ``--out`` (atomically; on Ctrl-C, what was logged
-so far, complete, with ``"interrupted": true`` in ``metrics.json``):
+depend on how many there are. Written to ``--out`` (atomically; on Ctrl-C or SIGTERM, what
+was logged so far, complete, with ``"interrupted": true`` in ``metrics.json``: the finished
+runs, and the runs under way up to the frame they had reached):
 
 - ``log_<strategy>.csv``: one row per run and frame (head yaw, motor order, focus, tracks
   with their labels and weights, ground-truth azimuths, which sources sounded);
@@ -33,6 +34,7 @@ import math
 import multiprocessing
 import signal
 import sys
+import threading
 import time
 from array import array
 from dataclasses import asdict, dataclass, replace
@@ -108,6 +110,8 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
     n_done = 0
     try:
         for n in range(T):
+            if _STOP is not None and _STOP.is_set():     # the main process was interrupted
+                raise KeyboardInterrupt
             r = sim.step()
             yaw[n], motor[n] = r.head_yaw, r.motor
             focus_slot[n], focus_track[n] = r.focus_slot, r.focus_track
@@ -437,15 +441,51 @@ def _validate(args):
     return scenario, strategies, config, model
 
 
-def _ignore_sigint() -> None:
+#: Set in a worker process to the main process's stop event (:func:`_process_pool`).
+_STOP = None
+
+
+def _init_worker(stop) -> None:
+    """Workers are deaf to Ctrl-C and to SIGTERM, which the main process handles: it sets
+    ``stop``, and the runs under way end at their next frame (:func:`_simulate_run`)."""
+    global _STOP
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    _STOP = stop
 
 
-def _process_pool(workers: int) -> futures.ProcessPoolExecutor:
-    """Local worker processes, started afresh (``spawn``) and deaf to Ctrl-C, which the
-    main process handles."""
+def _process_pool(workers: int, stop=None) -> futures.ProcessPoolExecutor:
+    """Local worker processes, started afresh (``spawn``); ``stop`` is a
+    ``multiprocessing`` event of the same context that ends their runs early."""
     return futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=_ignore_sigint)
+                                       initializer=_init_worker, initargs=(stop,))
+
+
+def _interrupt(signum, frame):
+    """SIGTERM (a scheduler's or ``kill``'s stop) is handled as Ctrl-C is."""
+    raise KeyboardInterrupt
+
+
+def _collect(pending: list, results: list, bar, stop) -> None:
+    """Append the results of the runs as they finish. On Ctrl-C or SIGTERM, the queued
+    runs are cancelled, and the runs under way, told to ``stop``, give what they logged so
+    far; then the interruption goes on."""
+    collected = set()
+    try:
+        for future in futures.as_completed(pending):
+            results.append(future.result())
+            collected.add(future)
+            bar.update()
+    except KeyboardInterrupt:
+        stop.set()
+        for future in pending:
+            future.cancel()
+        for future in pending:
+            if future not in collected and not future.cancelled():
+                result = future.result()
+                if result.yaw.size:         # a run stopped before its first frame: nothing
+                    results.append(result)
+        raise
 
 
 def run(args) -> int:
@@ -465,41 +505,40 @@ def run(args) -> int:
     started = time.perf_counter()
     bar = tqdm(total=len(tasks), unit="run", file=sys.stderr, leave=False, disable=None,
                desc="dwmod cosim")
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
     try:
-        if args.workers == 1:
-            for task in tasks:
-                result = simulate_run(task)
-                results.append(result)
-                bar.update()
-                if result.interrupted:
-                    raise KeyboardInterrupt
-        else:
-            with _process_pool(args.workers) as pool:
-                pending = [pool.submit(simulate_run, task) for task in tasks]
-                try:
-                    for future in futures.as_completed(pending):
-                        results.append(future.result())
-                        bar.update()
-                except KeyboardInterrupt:
-                    for future in pending:
-                        future.cancel()
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    raise
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        bar.close()
-    activity = None
-    if not interrupted:
         try:
-            activity = label_level_activity(scenario, config, args.seed, args.label_runs,
-                                            args.workers)
+            if args.workers == 1:
+                for task in tasks:
+                    result = simulate_run(task)
+                    results.append(result)
+                    bar.update()
+                    if result.interrupted:
+                        raise KeyboardInterrupt
+            else:
+                stop = multiprocessing.get_context("spawn").Event()
+                with _process_pool(args.workers, stop) as pool:
+                    _collect([pool.submit(simulate_run, task) for task in tasks], results, bar,
+                             stop)
         except KeyboardInterrupt:
             interrupted = True
-    elapsed = time.perf_counter() - started
-    results.sort(key=lambda r: (strategies.index(r.strategy), r.run))
-    write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed,
-                  activity)
+        finally:
+            bar.close()
+        activity = None
+        if not interrupted:
+            try:
+                activity = label_level_activity(scenario, config, args.seed, args.label_runs,
+                                                args.workers)
+            except KeyboardInterrupt:
+                interrupted = True
+        elapsed = time.perf_counter() - started
+        results.sort(key=lambda r: (strategies.index(r.strategy), r.run))
+        write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed,
+                      activity)
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
     return 130 if interrupted else 0
 
 

@@ -371,6 +371,62 @@ def test_interrupted_run_keeps_what_was_logged(tmp_path, short_file, capsys, mon
     assert "INTERRUPTED" in capsys.readouterr().out
 
 
+def test_sigterm_stops_the_runs_under_way_and_keeps_what_they_logged(tmp_path, short_file,
+                                                                      monkeypatch):
+    """With workers, SIGTERM (or Ctrl-C) cancels the queued runs and tells the runs under
+    way to stop at their next frame; their rows so far are kept with the finished runs'.
+    Threads stand in for the worker processes here, so that the runs can be held."""
+    import concurrent.futures
+    import os
+    import signal
+    import threading
+
+    from sim import cosim as loop
+    from sim import cosim_run
+
+    local = threading.local()
+    simulate, step, completed = cosim_run._simulate_run, loop.CoSimulation.step, \
+        concurrent.futures.as_completed
+
+    def simulate_run(scenario, config, strategy, run, seed):
+        local.run = run
+        return simulate(scenario, config, strategy, run, seed)
+
+    def held_step(self):
+        if local.run > 0 and self.frame == 30:     # the other runs wait for the stop
+            assert cosim_run._STOP.wait(timeout=60)
+        return step(self)
+
+    def pool(workers, stop):
+        monkeypatch.setattr(cosim_run, "_STOP", stop)
+        return concurrent.futures.ThreadPoolExecutor(workers)
+
+    def as_completed(pending):
+        for future in completed(pending):
+            yield future
+            os.kill(os.getpid(), signal.SIGTERM)   # after run 0, the only one to finish
+
+    monkeypatch.setattr(cosim_run, "_simulate_run", simulate_run)
+    monkeypatch.setattr(loop.CoSimulation, "step", held_step)
+    monkeypatch.setattr(cosim_run, "_process_pool", pool)
+    monkeypatch.setattr(concurrent.futures, "as_completed", as_completed)
+    monkeypatch.setattr(cosim_run, "multiprocessing", SimpleNamespace(
+        get_context=lambda method: SimpleNamespace(Event=threading.Event)))
+    handler = signal.getsignal(signal.SIGTERM)
+    assert cosim(tmp_path, short_file, "--strategy", "dynamic", "--camera-every", "5",
+                 "--runs", "4", "--workers", "2") == 130
+    assert signal.getsignal(signal.SIGTERM) is handler
+    out = tmp_path / "out"
+    assert json.loads((out / "metrics.json").read_text())["interrupted"] is True
+    rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
+    frames = {}
+    for row in rows[1:]:
+        assert len(row) == len(rows[0])
+        frames[int(row[0])] = frames.get(int(row[0]), 0) + 1
+    # run 1 ends after the frame it was in; runs 2 and 3, queued, never started
+    assert frames == {0: 120, 1: 31}
+
+
 def test_interrupted_label_level_keeps_the_co_simulated_runs(tmp_path, short_file, capsys,
                                                               monkeypatch):
     from sim import cosim_run
