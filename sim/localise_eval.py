@@ -343,6 +343,7 @@ def _plot(result: dict, out: OutputDir) -> None:
     import matplotlib
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     azimuths = np.asarray(result["azimuths_deg"])
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -352,8 +353,12 @@ def _plot(result: dict, out: OutputDir) -> None:
     ax.set_ylabel("raw lateral RMS error (degrees)")
     ax.set_title("One broadband source, per-frame GCC-PHAT")
     ax.set_yscale("log")
+    # plain numbers (0.2, 0.5, 1, 2), not 2 × 10^-1; minor ticks labelled at 2, 3 and 5 only
+    ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    ax.yaxis.set_minor_formatter(FuncFormatter(
+        lambda value, _: f"{value:g}" if f"{value:.0e}"[0] in "235" else ""))
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
     fig.savefig(out.path("error_vs_azimuth.png"), dpi=120)
     plt.close(fig)
@@ -365,8 +370,9 @@ def _plot(result: dict, out: OutputDir) -> None:
     for offset, head in ((-0.2, "static"), (0.2, "turn")):
         values = [next(r["front_back_confusion"] for r in rows
                        if (r["sources"], r["snr_db"]) == lab and r["head"] == head) for lab in labels]
-        ax.bar(x + offset, np.asarray(values) * 100, width=0.4,
-               label="still head" if head == "static" else "one 20° turn")
+        bars = ax.bar(x + offset, np.asarray(values) * 100, width=0.4,
+                      label="still head" if head == "static" else "one 20° turn")
+        ax.bar_label(bars, fmt="%.1f", fontsize=8)  # a 0 shows as 0, not as a missing bar
     ax.set_xticks(x, [f"{s} src\n{snr:g} dB" for s, snr in labels])
     ax.set_ylabel("front/back confusions (%)")
     ax.set_title("Front/back confusion of tracked azimuths")
