@@ -378,6 +378,14 @@ def _percent_lines(ax, rows: list, x_key: str, keys: tuple, xlabel: str, title: 
     ax.legend()
 
 
+def _labelled_bars(ax, rows: list, colour: str) -> None:
+    """Label accuracy per row as bars, each marked with its value and its number of
+    objects (a 0 % bar is otherwise indistinguishable from a missing one)."""
+    bars = ax.bar(range(len(rows)), [100 * r["label_accuracy"] for r in rows], color=colour)
+    ax.bar_label(bars, [f"{100 * r['label_accuracy']:.0f} % (n = {r['objects']})" for r in rows],
+                 fontsize=8)
+
+
 def _plot(result: dict, out: OutputDir) -> None:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -394,19 +402,19 @@ def _plot(result: dict, out: OutputDir) -> None:
                    "Position in the image (1 = the edge)")
     ax = axes[1, 0]
     rows = tables["occlusion"]
-    ax.bar(range(len(rows)), [100 * r["label_accuracy"] for r in rows], color="tab:blue")
+    _labelled_bars(ax, rows, "tab:blue")
     ax.set_xticks(range(len(rows)), [r["occlusion"] for r in rows], rotation=20)
     ax.set_xlabel("fraction of the back object hidden")
     ax.set_ylabel("label accuracy (%), ∅ when hidden")
     ax.set_title("Partial occlusion")
     ax = axes[1, 1]
     rows = tables["resolution"]
-    ax.bar(range(len(rows)), [100 * r["label_accuracy"] for r in rows], color="tab:green")
+    _labelled_bars(ax, rows, "tab:green")
     ax.set_xticks(range(len(rows)), [r["resolution"] for r in rows])
     ax.set_ylabel("label accuracy (%)")
     ax.set_title("Resolution (1-6 m, not cut by the sides)")
     for axis in axes.ravel():
-        axis.set_ylim(0, 105)
+        axis.set_ylim(0, 110)
     figure.savefig(out.path("vision_eval.png"), dpi=110)
 
     figure = Figure(figsize=(6.0, 4.0), layout="constrained")
