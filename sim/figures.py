@@ -188,6 +188,7 @@ def cosim_focus(scenario: Scenario, runs_by_strategy: dict) -> bytes:
     for name, runs in runs_by_strategy.items():
         if runs:
             T = min(r.focus_object.size for r in runs)
-            curves[f"{name} ({len(runs)} runs)"] = np.mean([r.focus_object[:T] for r in runs], axis=0)
+            count = f"{len(runs)} run" + ("s" if len(runs) > 1 else "")
+            curves[f"{name} ({count})"] = np.mean([r.focus_object[:T] for r in runs], axis=0)
     return _focus_figure(scenario, curves, "Co-simulation: focused object over time",
                          "object behind the focused track (mean)", "none")
