@@ -331,6 +331,15 @@ def test_cli_outputs(tmp_path, short_file, capsys):
     assert (out / "video.mp4").stat().st_size > 10_000
 
 
+def test_the_video_map_is_oriented_as_the_render_map():
+    """+x (forward at rest) to the right and +y (left) up, as ``dwmod render`` draws it."""
+    from sim.video import _point
+
+    assert _point(100, 50, 0.0) == (150, 100)
+    assert _point(100, 50, math.pi / 2) == (100, 50)          # +90°, the robot's left: up
+    assert _point(100, 50, -math.pi / 2) == (100, 150)
+
+
 def test_cli_runs_the_loop_on_oracle_tracks(tmp_path, short_file, capsys):
     assert cosim(tmp_path, short_file, "--strategy", "dynamic", "--camera-every", "5",
                  "--localiser", "oracle") == 0
