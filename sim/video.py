@@ -32,7 +32,7 @@ def _point(centre: int, radius: float, azimuth: float) -> tuple[int, int]:
 def _body_colours(scenario: Scenario) -> list[tuple[int, int, int]]:
     """Each object's body colour (:func:`sim.scene.resolve_scene`), OpenCV's BGR."""
     _, bodies = resolve_scene(scenario)
-    return [tuple(int(round(255 * c)) for c in body.appearance.rgb[::-1]) for body in bodies]
+    return [tuple(round(255 * c) for c in body.appearance.rgb[::-1]) for body in bodies]
 
 
 def _text(image, text: str, centre: tuple[int, int], scale: float, colour) -> None:
