@@ -385,7 +385,8 @@ def register(subparsers) -> None:
                         help="comma-separated strategies (dynamic,binary,reflex)")
     parser.add_argument("--error-rate", type=float, default=None, metavar="E",
                         help="ε of both label experts (default: the scenario's)")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--seed", type=int, default=0,
+                        help="root seed; run r has its r-th child (0)")
     parser.add_argument("--runs", type=int, default=1, help="runs per strategy (1)")
     parser.add_argument("--label-runs", type=int, default=None, metavar="N",
                         help="runs of the label-level twin in the table (default: --runs)")
@@ -397,8 +398,10 @@ def register(subparsers) -> None:
                         help="where the tracks come from: the localisation expert on the ears "
                              "(binaural, the default) or the ground truth (oracle), to measure "
                              "the loop without localisation errors")
-    parser.add_argument("--out", default="runs/cosim", metavar="DIR")
-    parser.add_argument("--video", action="store_true", help="write video.mp4 of run 0")
+    parser.add_argument("--out", default="runs/cosim", metavar="DIR",
+                        help="output folder (runs/cosim)")
+    parser.add_argument("--video", action="store_true",
+                        help="write video.mp4 of run 0 of the first strategy")
     parser.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
                         dest="options", help="a model option (see dwmod reproduce --help-options)")
     parser.set_defaults(func=run)
