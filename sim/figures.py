@@ -12,6 +12,7 @@ import io
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import FuncFormatter
 
 from dwmod.weights import dynamic_weight
 from sim.scenario import Scenario
@@ -19,6 +20,14 @@ from sim.scenario import Scenario
 #: Colours per strategy, as in the paper's Fig. 5 (ideal blue, binary red, dynamic green).
 STRATEGY_COLOURS = {"ideal": "tab:blue", "binary": "tab:red", "dynamic": "tab:green",
                     "reflex": "tab:orange"}
+
+
+def plain_log_ticks(axis) -> None:
+    """Label a log-scaled matplotlib axis (``ax.yaxis``) in plain numbers (0.2, 1, 50),
+    not powers of ten, the minor ticks at 2, 3 and 5 times a power of ten only."""
+    axis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
+    axis.set_minor_formatter(FuncFormatter(
+        lambda value, _: f"{value:g}" if f"{value:.0e}"[0] in "235" else ""))
 
 
 def _png(fig: Figure) -> bytes:
@@ -149,6 +158,7 @@ def moves_versus_error_rate(rates: np.ndarray, stats: dict[str, dict[str, list]]
         ax.fill_between(rates, np.maximum(mean - std, 0.5), mean + std, color=colour, alpha=0.15)
     ax.axhline(ideal_moves, color=STRATEGY_COLOURS["ideal"], linestyle="--", label="ideal")
     ax.set_yscale("log")
+    plain_log_ticks(ax.yaxis)
     ax.set_xlabel("error rate ε of both experts")
     ax.set_ylabel("head movements per run (mean ± sd)")
     ax.set_title("Head movements versus classification error rate")

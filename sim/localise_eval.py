@@ -343,7 +343,8 @@ def _plot(result: dict, out: OutputDir) -> None:
     import matplotlib
     matplotlib.use("Agg")
     from matplotlib import pyplot as plt
-    from matplotlib.ticker import FuncFormatter
+
+    from sim.figures import plain_log_ticks
 
     azimuths = np.asarray(result["azimuths_deg"])
     fig, ax = plt.subplots(figsize=(7, 4))
@@ -353,10 +354,7 @@ def _plot(result: dict, out: OutputDir) -> None:
     ax.set_ylabel("raw lateral RMS error (degrees)")
     ax.set_title("One broadband source, per-frame GCC-PHAT")
     ax.set_yscale("log")
-    # plain numbers (0.2, 0.5, 1, 2), not 2 × 10^-1; minor ticks labelled at 2, 3 and 5 only
-    ax.yaxis.set_major_formatter(FuncFormatter(lambda value, _: f"{value:g}"))
-    ax.yaxis.set_minor_formatter(FuncFormatter(
-        lambda value, _: f"{value:g}" if f"{value:.0e}"[0] in "235" else ""))
+    plain_log_ticks(ax.yaxis)
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
     fig.tight_layout()
