@@ -43,8 +43,9 @@ def weight_sigmoids(threshold: float = 0.98, n_max: int = 10) -> bytes:
     ax = fig.add_subplot()
     n = np.linspace(0.0, n_max, 400)
     frames = np.arange(0, n_max + 1)
-    for incongruent, label, colour in ((True, "incongruent: 1/(1+100e^{-2n})", "tab:red"),
-                                       (False, "congruent: 1/(1+0.01e^{2n}) - 1", "tab:blue")):
+    for incongruent, label, colour in ((True, r"incongruent: $1/(1+100\,e^{-2n})$", "tab:red"),
+                                       (False, r"congruent: $1/(1+0.01\,e^{2n}) - 1$",
+                                        "tab:blue")):
         ax.plot(n, dynamic_weight(n, np.full(n.shape, incongruent)), color=colour, label=label)
         ax.plot(frames, dynamic_weight(frames, np.full(frames.shape, incongruent)), "o",
                 color=colour, markersize=4)
@@ -53,7 +54,7 @@ def weight_sigmoids(threshold: float = 0.98, n_max: int = 10) -> bytes:
                 (n_max, threshold), xytext=(0, -14), textcoords="offset points",
                 ha="right", fontsize=8, color="0.3")
     ax.set_xlabel("time index n (frames of 20 ms)")
-    ax.set_ylabel("w(o_j)[n]")
+    ax.set_ylabel(r"$w(o_j)[n]$")
     ax.set_ylim(-1.08, 1.08)
     ax.set_title("Dynamic weighting, Eq. (9)")
     ax.legend(loc="center right", fontsize=8)
