@@ -328,7 +328,17 @@ def test_cli_outputs(tmp_path, short_file, capsys):
     assert len(rows) == 1 + 120
     sounding = np.array([[int(v) for v in row[-2:]] for row in rows[1:]])
     assert sounding[:60, 1].sum() == 0 and sounding[60:, 1].any()   # o2 from frame 60
-    assert (out / "video.mp4").stat().st_size > 10_000
+    import cv2
+
+    video = cv2.VideoCapture(str(out / "video.mp4"))   # 25 frames/s of the 50 Hz run
+    try:
+        assert video.get(cv2.CAP_PROP_FRAME_COUNT) == 60
+        assert (video.get(cv2.CAP_PROP_FRAME_WIDTH), video.get(cv2.CAP_PROP_FRAME_HEIGHT)) \
+            == (3 * 160 + 360, 3 * 120)                # the camera at 3x beside the map
+        ok, frame = video.read()
+        assert ok and frame[:, 480:].std() > 0          # the map is drawn
+    finally:
+        video.release()
 
 
 def test_the_video_map_is_oriented_as_the_render_map():
