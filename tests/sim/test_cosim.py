@@ -442,8 +442,11 @@ def test_sigterm_stops_the_runs_under_way_and_keeps_what_they_logged(tmp_path, s
     for row in rows[1:]:
         assert len(row) == len(rows[0])
         frames[int(row[0])] = frames.get(int(row[0]), 0) + 1
-    # run 1 ends after the frame it was in; runs 2 and 3, queued, never started
-    assert frames == {0: 120, 1: 31}
+    # Run 1 ends after the frame it was in. Run 2 was queued: cancelled, or taken by the
+    # thread that finished run 0 just before the signal, then stopped at its first frame
+    # (nothing to keep) or, on a slow machine, a few frames later; run 3 never started.
+    assert frames[0] == 120 and frames[1] == 31
+    assert set(frames) <= {0, 1, 2} and frames.get(2, 0) <= 31
 
 
 def test_interrupted_label_level_keeps_the_co_simulated_runs(tmp_path, short_file, capsys,
