@@ -576,6 +576,7 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
     """Write the logs, metrics, figures, audio and video of the runs, and print the table;
     ``activity`` is the label-level twin's sound activity (:func:`label_level_activity`),
     ``None`` for a run without the twin (interrupted)."""
+    from dwmod import STRATEGIES
     from sim import figures
     from sim.binaural import write_wav
 
@@ -611,7 +612,10 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
               "tracks (id:azimuth_deg:active:audio:visual:weight:object)",
               *(f"true_azimuth_o{o.id}_deg" for o in scenario.objects),
               *(f"sounding_o{o.id}" for o in scenario.objects)]
-    with OutputDir(args.out) as out:
+    products = ("video.mp4", "focus_timeline.png",
+                *(f"{kind}_{name}.{ext}" for name in STRATEGIES
+                  for kind, ext in (("log", "csv"), ("audio", "wav"), ("head_yaw", "png"))))
+    with OutputDir(args.out, products=products) as out:
         for name, runs in by_strategy.items():
             text = io.StringIO()
             writer = csv.writer(text, lineterminator="\n")

@@ -76,13 +76,18 @@ class OutputDir:
             fig.savefig(out.path("fig3.png"))
             atomic_write_text(out.path("results.json"), text)
 
-    On a clean exit the staged files replace those of the same name in the destination.
-    On an exception nothing in the destination changes and the staging folder is removed.
+    On a clean exit the staged files replace those of the same name in the destination,
+    and the files named in ``products`` that this run did not write are removed: they are
+    an earlier run's (its other strategies, its video), which would otherwise sit beside
+    this run's results as if they were part of them. Other files are left alone. On an
+    exception nothing in the destination changes and the staging folder is removed.
     """
 
-    def __init__(self, directory: str | os.PathLike, field: str = "--out"):
+    def __init__(self, directory: str | os.PathLike, field: str = "--out",
+                 products: tuple[str, ...] = ()):
         self.directory = check_writable(directory, field)
         self._field = field
+        self._products = tuple(products)
         self._staging: Path | None = None
 
     def __enter__(self) -> "OutputDir":
@@ -103,7 +108,8 @@ class OutputDir:
         return target
 
     def commit(self) -> list[Path]:
-        """Move every staged file into the destination; return the destination paths."""
+        """Move every staged file into the destination, remove the earlier run's
+        ``products`` not written again; return the destination paths."""
         if self._staging is None:
             return []
         moved = []
@@ -112,6 +118,8 @@ class OutputDir:
             final.parent.mkdir(parents=True, exist_ok=True)
             os.replace(staged, final)
             moved.append(final)
+        for name in set(self._products) - {str(p.relative_to(self.directory)) for p in moved}:
+            (self.directory / name).unlink(missing_ok=True)
         shutil.rmtree(self._staging, ignore_errors=True)
         self._staging = None
         return moved

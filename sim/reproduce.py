@@ -189,7 +189,7 @@ def run(args) -> int:
     for r in range(args.runs):
         writer.writerow([r, *(int(moves[name][r]) for name in STRATEGY_ORDER)])
 
-    with OutputDir(args.out) as out:
+    with OutputDir(args.out, products=("sweep_moves_vs_error_rate.png",)) as out:
         atomic_write_text(out.path("results.json"), json.dumps(results, indent=2) + "\n")
         atomic_write_text(out.path("moves.csv"), csv_text.getvalue())
         atomic_write_bytes(out.path("fig3_weights.png"),

@@ -341,6 +341,19 @@ def test_cli_outputs(tmp_path, short_file, capsys):
         video.release()
 
 
+def test_a_rerun_into_the_same_folder_leaves_none_of_the_earlier_runs_files(tmp_path,
+                                                                           short_file):
+    common = ["--camera-every", "5", "--label-runs", "1"]
+    assert cosim(tmp_path, short_file, "--strategy", "dynamic,reflex", "--video", *common) == 0
+    notes = tmp_path / "out" / "notes.txt"
+    notes.write_text("mine")
+    assert cosim(tmp_path, short_file, "--strategy", "dynamic", *common) == 0
+    names = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert names == ["audio_dynamic.wav", "focus_timeline.png", "head_yaw_dynamic.png",
+                     "log_dynamic.csv", "metrics.json", "notes.txt"]   # a user's file stays
+    assert notes.read_text() == "mine"
+
+
 def test_the_video_map_is_oriented_as_the_render_map():
     """+x (forward at rest) to the right and +y (left) up, as ``dwmod render`` draws it."""
     from sim.video import _point

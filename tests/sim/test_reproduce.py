@@ -56,6 +56,10 @@ def test_sweep_and_model_options(tmp_path, capsys):
     assert len(results["sweep"]["strategies"]["dynamic"]["mean_moves"]) == 7
     assert results["model"]["idle"] == "rest" and results["model"]["window_frames"] == 4
     assert (tmp_path / "out" / "sweep_moves_vs_error_rate.png").exists()
+    # a run without the sweep into the same folder does not leave the old sweep's figure
+    assert reproduce(tmp_path, "--runs", "4") == 0
+    assert not (tmp_path / "out" / "sweep_moves_vs_error_rate.png").exists()
+    assert "sweep" not in json.loads((tmp_path / "out" / "results.json").read_text())
 
 
 def write_variant(tmp_path, change) -> Path:
