@@ -4,14 +4,18 @@ Each sub-command lives in its own module, which exposes ``register(subparsers)``
 its parser and sets ``func(args) -> int`` as the parser default. Only the module of the
 command being run is imported, so ``dwmod reproduce`` does not pay for PyBullet or
 filterpy. This file turns bad input into one clear line on stderr with exit code 2, and
-Ctrl-C into exit code 130.
+Ctrl-C, or SIGTERM (a job scheduler's or ``kill``'s stop), into exit code 130: both raise
+``KeyboardInterrupt``, so a command that keeps what it logged so far on Ctrl-C does so on
+SIGTERM too, and one that writes nothing until done leaves nothing half-written.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
+import threading
 
 from sim.errors import InputError
 
@@ -59,8 +63,14 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser(argv).parse_args(argv)
+    main_thread = threading.current_thread() is threading.main_thread()
+    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
     try:
         return int(args.func(args) or 0)
     except InputError as error:
@@ -69,6 +79,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"dwmod {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if main_thread:
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

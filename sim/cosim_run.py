@@ -34,7 +34,6 @@ import math
 import multiprocessing
 import signal
 import sys
-import threading
 import time
 from array import array
 from dataclasses import asdict, dataclass, replace
@@ -464,11 +463,6 @@ def _process_pool(workers: int, stop=None) -> futures.ProcessPoolExecutor:
                                        initializer=_init_worker, initargs=(stop,))
 
 
-def _interrupt(signum, frame):
-    """SIGTERM (a scheduler's or ``kill``'s stop) is handled as Ctrl-C is."""
-    raise KeyboardInterrupt
-
-
 def _collect(pending: list, results: list, bar, stop) -> None:
     """Append the results of the runs as they finish. On Ctrl-C or SIGTERM, the queued
     runs are cancelled, and the runs under way, told to ``stop``, give what they logged so
@@ -508,40 +502,33 @@ def run(args) -> int:
     started = time.perf_counter()
     bar = tqdm(total=len(tasks), unit="run", file=sys.stderr, leave=False, disable=None,
                desc="dwmod cosim")
-    main_thread = threading.current_thread() is threading.main_thread()
-    previous = signal.signal(signal.SIGTERM, _interrupt) if main_thread else None
     try:
+        if args.workers == 1:
+            for task in tasks:
+                result = simulate_run(task)
+                results.append(result)
+                bar.update()
+                if result.interrupted:
+                    raise KeyboardInterrupt
+        else:
+            stop = multiprocessing.get_context("spawn").Event()
+            with _process_pool(args.workers, stop) as pool:
+                _collect([pool.submit(simulate_run, task) for task in tasks], results, bar, stop)
+    except KeyboardInterrupt:              # Ctrl-C, or SIGTERM (see sim.cli)
+        interrupted = True
+    finally:
+        bar.close()
+    activity = None
+    if not interrupted:
         try:
-            if args.workers == 1:
-                for task in tasks:
-                    result = simulate_run(task)
-                    results.append(result)
-                    bar.update()
-                    if result.interrupted:
-                        raise KeyboardInterrupt
-            else:
-                stop = multiprocessing.get_context("spawn").Event()
-                with _process_pool(args.workers, stop) as pool:
-                    _collect([pool.submit(simulate_run, task) for task in tasks], results, bar,
-                             stop)
+            activity = label_level_activity(scenario, config, args.seed, args.label_runs,
+                                            args.workers)
         except KeyboardInterrupt:
             interrupted = True
-        finally:
-            bar.close()
-        activity = None
-        if not interrupted:
-            try:
-                activity = label_level_activity(scenario, config, args.seed, args.label_runs,
-                                                args.workers)
-            except KeyboardInterrupt:
-                interrupted = True
-        elapsed = time.perf_counter() - started
-        results.sort(key=lambda r: (strategies.index(r.strategy), r.run))
-        write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed,
-                      activity)
-    finally:
-        if main_thread:
-            signal.signal(signal.SIGTERM, previous)
+    elapsed = time.perf_counter() - started
+    results.sort(key=lambda r: (strategies.index(r.strategy), r.run))
+    write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed,
+                  activity)
     return 130 if interrupted else 0
 
 

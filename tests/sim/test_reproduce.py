@@ -136,6 +136,24 @@ def test_bad_command_line(tmp_path, capsys, args, message):
     assert not (tmp_path / "out").exists()
 
 
+def test_sigterm_is_an_interruption_that_writes_nothing(tmp_path, capsys, monkeypatch):
+    """SIGTERM, as Ctrl-C: exit 130, nothing half-written, the handler put back."""
+    import os
+    import signal
+
+    import sim.reproduce
+
+    def terminated(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    handler = signal.getsignal(signal.SIGTERM)
+    monkeypatch.setattr(sim.reproduce, "_run_strategies", terminated)
+    assert reproduce(tmp_path, "--runs", "2") == 130
+    assert "dwmod reproduce: interrupted" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+    assert signal.getsignal(signal.SIGTERM) is handler
+
+
 def test_unwritable_output_is_refused_before_any_work(tmp_path, capsys):
     blocker = tmp_path / "file"
     blocker.write_text("")
