@@ -45,6 +45,16 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
+def _version() -> str:
+    """The installed package's version (for bug reports)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("dwmod")
+    except PackageNotFoundError:          # run from a source tree that is not installed
+        return "(not installed)"
+
+
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
     """The parser; the full options of only the command named in ``argv``."""
     parser = _Parser(
@@ -52,6 +62,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         description="Dynamic Weighting model of the auditory turn-to reflex: label-level "
         "reproduction of the paper and PyBullet co-simulation.",
     )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     argv = sys.argv[1:] if argv is None else argv
     chosen = next((a for a in argv if not a.startswith("-")), None)

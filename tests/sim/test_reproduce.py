@@ -168,6 +168,15 @@ def test_help_options_lists_every_option(capsys):
         assert name in text
 
 
+def test_version_is_the_installed_packages(capsys):
+    from importlib.metadata import version
+
+    with pytest.raises(SystemExit) as stop:
+        main(["--version"])
+    assert stop.value.code == 0
+    assert capsys.readouterr().out == f"dwmod {version('dwmod')}\n"
+
+
 @pytest.mark.parametrize("command", ["reproduce", "render", "localise-eval", "vision-eval",
                                      "cosim"])
 def test_help_describes_the_command_in_plain_text(command, capsys):
