@@ -45,14 +45,23 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _version() -> str:
-    """The installed package's version (for bug reports)."""
-    from importlib.metadata import PackageNotFoundError, version
+class _Version(argparse.Action):
+    """``--version``: the installed package's version (for bug reports), looked up only
+    when asked for (``importlib.metadata`` costs every command about 30 ms)."""
 
-    try:
-        return version("dwmod")
-    except PackageNotFoundError:          # run from a source tree that is not installed
-        return "(not installed)"
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0,
+                         help="print the installed version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            installed = version("dwmod")
+        except PackageNotFoundError:      # run from a source tree that is not installed
+            installed = "(not installed)"
+        print(f"{parser.prog} {installed}")
+        parser.exit(0)
 
 
 def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
@@ -62,7 +71,7 @@ def build_parser(argv: list[str] | None = None) -> argparse.ArgumentParser:
         description="Dynamic Weighting model of the auditory turn-to reflex: label-level "
         "reproduction of the paper and PyBullet co-simulation.",
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
+    parser.add_argument("--version", action=_Version)
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     argv = sys.argv[1:] if argv is None else argv
     chosen = next((a for a in argv if not a.startswith("-")), None)
