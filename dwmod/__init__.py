@@ -4,6 +4,9 @@ Pure numpy; imports nothing from :mod:`sim` or :mod:`robot`, so it runs unchange
 real robot. Start with :class:`DynamicWeighting`.
 """
 
+#: The package version (``pyproject.toml`` reads it from here), recorded in every output.
+__version__ = "0.1.0"
+
 from dwmod.categories import CategorySpace, category_frequencies
 from dwmod.config import ModelConfig
 from dwmod.model import DynamicWeighting, MotorOrder, Observations

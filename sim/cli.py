@@ -46,21 +46,15 @@ class _Parser(argparse.ArgumentParser):
 
 
 class _Version(argparse.Action):
-    """``--version``: the installed package's version (for bug reports), looked up only
-    when asked for (``importlib.metadata`` costs every command about 30 ms)."""
+    """``--version``: the package version (for bug reports)."""
 
     def __init__(self, option_strings, dest, **kwargs):
-        super().__init__(option_strings, dest, nargs=0,
-                         help="print the installed version and exit")
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
 
     def __call__(self, parser, namespace, values, option_string=None):
-        from importlib.metadata import PackageNotFoundError, version
+        from dwmod import __version__
 
-        try:
-            installed = version("dwmod")
-        except PackageNotFoundError:      # run from a source tree that is not installed
-            installed = "(not installed)"
-        print(f"{parser.prog} {installed}")
+        print(f"{parser.prog} {__version__}")
         parser.exit(0)
 
 

@@ -563,7 +563,7 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
     """Write the logs, metrics, figures, audio and video of the runs, and print the table;
     ``activity`` is the label-level twin's sound activity (:func:`label_level_activity`),
     ``None`` for a run without the twin (interrupted)."""
-    from dwmod import STRATEGIES
+    from dwmod import STRATEGIES, __version__
     from sim import figures
     from sim.binaural import write_wav
 
@@ -578,6 +578,7 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
     frames = sum(r.yaw.size for r in results)
     wall = sum(r.wall_s for r in results)
     metrics = {
+        "dwmod_version": __version__,
         "scenario": scenario.name, "scenario_file": scenario.source, "runs": args.runs,
         "label_runs": len(activity) if twin else 0,
         "seed": args.seed, "error_rate": args.error_rate, "camera_every": args.camera_every,

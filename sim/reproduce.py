@@ -22,7 +22,7 @@ from dataclasses import asdict, fields
 
 import numpy as np
 
-from dwmod import ModelConfig
+from dwmod import ModelConfig, __version__
 from sim.errors import InputError
 from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
 from sim.scenario import Scenario, bundled_scenario_path, count_moves, load_scenario
@@ -166,6 +166,7 @@ def run(args) -> int:
 
     error_rate = _error_rate_value(scenario)
     results = {
+        "dwmod_version": __version__,
         "scenario": scenario.name,
         "scenario_file": scenario.source,
         "runs": args.runs,

@@ -321,6 +321,8 @@ def test_cli_outputs(tmp_path, short_file, capsys):
     assert metrics["label_level_neck_speed_deg_s"] == pytest.approx(math.degrees(6.0))
     assert "0.3 s activity hangover" in metrics["label_level_sound_activity"]
     assert metrics["runs"] == 1 and metrics["label_runs"] == 3
+    from importlib.metadata import version
+    assert metrics["dwmod_version"] == version("dwmod")
     assert metrics["realtime_factor"] > 0 and metrics["interrupted"] is False
     rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
     assert rows[0][:6] == ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot"]

@@ -168,13 +168,16 @@ def test_help_options_lists_every_option(capsys):
         assert name in text
 
 
-def test_version_is_the_installed_packages(capsys):
+def test_version_is_the_installed_packages_and_is_in_the_outputs(tmp_path, capsys):
     from importlib.metadata import version
 
     with pytest.raises(SystemExit) as stop:
         main(["--version"])
     assert stop.value.code == 0
     assert capsys.readouterr().out == f"dwmod {version('dwmod')}\n"
+    assert reproduce(tmp_path, "--runs", "2") == 0
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert results["dwmod_version"] == version("dwmod")
 
 
 @pytest.mark.parametrize("command", ["reproduce", "render", "localise-eval", "vision-eval",
