@@ -385,7 +385,7 @@ def register(subparsers) -> None:
     parser.add_argument("--error-rate", type=float, default=None, metavar="E",
                         help="ε of both label experts (default: the scenario's)")
     parser.add_argument("--seed", type=int, default=0,
-                        help="root seed; run r has its r-th child (0)")
+                        help="root seed: run r is seeded with its r-th child (0)")
     parser.add_argument("--runs", type=int, default=1, help="runs per strategy (1)")
     parser.add_argument("--label-runs", type=int, default=None, metavar="N",
                         help="runs of the label-level twin in the table (default: --runs)")
