@@ -558,6 +558,14 @@ def label_level_activity(scenario, config, seed: int, runs: int, workers: int) -
     return heard_activity(np.stack(emitting), scenario.frame_s, config.activity_hangover_s)
 
 
+_VIDEO, _FOCUS_PLOT = "video.mp4", "focus_timeline.png"
+
+
+def _strategy_files(name: str) -> tuple[str, str, str]:
+    """The files of one strategy: its log, run 0's audio and run 0's head-yaw plot."""
+    return f"log_{name}.csv", f"audio_{name}.wav", f"head_yaw_{name}.png"
+
+
 def write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed,
                   activity=None):
     """Write the logs, metrics, figures, audio and video of the runs, and print the table;
@@ -600,29 +608,27 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
               "tracks (id:azimuth_deg:active:audio:visual:weight:object)",
               *(f"true_azimuth_o{o.id}_deg" for o in scenario.objects),
               *(f"sounding_o{o.id}" for o in scenario.objects)]
-    products = ("video.mp4", "focus_timeline.png",
-                *(f"{kind}_{name}.{ext}" for name in STRATEGIES
-                  for kind, ext in (("log", "csv"), ("audio", "wav"), ("head_yaw", "png"))))
+    products = (_VIDEO, _FOCUS_PLOT, *(f for name in STRATEGIES for f in _strategy_files(name)))
     with OutputDir(args.out, products=products) as out:
         for name, runs in by_strategy.items():
+            log, audio, head_yaw = _strategy_files(name)
             text = io.StringIO()
             writer = csv.writer(text, lineterminator="\n")
             writer.writerow(header)
             for r in runs:
                 text.write(r.log_csv)
-            atomic_write_text(out.path(f"log_{name}.csv"), text.getvalue())
+            atomic_write_text(out.path(log), text.getvalue())
             if runs and runs[0].audio is not None and runs[0].audio.size:
-                write_wav(out.path(f"audio_{name}.wav"), runs[0].audio, config.fs,
-                          peak_normalise=True)
+                write_wav(out.path(audio), runs[0].audio, config.fs, peak_normalise=True)
             if runs and runs[0].yaw.size:
-                atomic_write_bytes(out.path(f"head_yaw_{name}.png"),
+                atomic_write_bytes(out.path(head_yaw),
                                    figures.head_yaw_over_truth(scenario, runs[0], name))
         if results:
-            atomic_write_bytes(out.path("focus_timeline.png"),
+            atomic_write_bytes(out.path(_FOCUS_PLOT),
                                figures.cosim_focus(scenario, by_strategy))
         if args.video and results and results[0].images:
             from sim.video import write_video
-            write_video(out.path("video.mp4"), scenario, results[0])
+            write_video(out.path(_VIDEO), scenario, results[0])
         atomic_write_text(out.path("metrics.json"), json.dumps(metrics, indent=2) + "\n")
     print(format_table(metrics, elapsed))
 
