@@ -46,7 +46,10 @@ class _Parser(argparse.ArgumentParser):
 
 
 class _Version(argparse.Action):
-    """``--version``: the package version (for bug reports)."""
+    """``--version``: the package version (for bug reports). argparse's own version
+    action wants the string when the parser is built, which would import :mod:`dwmod`
+    (numpy and the model, about 0.17 s) for every ``dwmod --help``; this imports it only
+    when asked."""
 
     def __init__(self, option_strings, dest, **kwargs):
         super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
