@@ -71,8 +71,10 @@ class CosimConfig:
         Diffuse background noise level: ``snr_reference_db_spl - snr_db``.
     snr_reference_db_spl : float
         Level the SNR refers to, dB SPL (a talker at 1 m by default).
-    camera_every : int
+    camera_every : int or None
         Render the head camera every k-th frame (1: every 20 ms frame; 5: 10 Hz).
+        ``None`` (default): the scenario's ``world.camera.every_n_frames`` (1 unless it
+        says otherwise).
     n_slots : int
         DWmod object slots; a track that finds none takes the slot of the track gone the
         longest.
@@ -106,7 +108,7 @@ class CosimConfig:
     fs: float = 16000.0
     snr_db: float = 20.0
     snr_reference_db_spl: float = SOURCE_CLASSES["talking"].typical_level_db_spl
-    camera_every: int = 1
+    camera_every: int | None = None
     n_slots: int = 8
     levels_db_spl: dict = field(default_factory=lambda: dict(DEFAULT_LEVELS_DB_SPL))
     truth_gate: float = math.radians(20.0)
@@ -124,9 +126,10 @@ class CosimConfig:
                              f"got {self.strategy!r}")
         if self.error_rate is not None and not (0.0 <= self.error_rate <= 1.0):
             raise ValueError(f"CosimConfig.error_rate must be in [0, 1], got {self.error_rate!r}")
-        if isinstance(self.camera_every, bool) or not isinstance(self.camera_every, int) \
-                or self.camera_every < 1:
-            raise ValueError(f"CosimConfig.camera_every must be an integer >= 1, "
+        if self.camera_every is not None and (
+                isinstance(self.camera_every, bool) or not isinstance(self.camera_every, int)
+                or self.camera_every < 1):
+            raise ValueError(f"CosimConfig.camera_every must be an integer >= 1 or None, "
                              f"got {self.camera_every!r}")
         if isinstance(self.n_slots, bool) or not isinstance(self.n_slots, int) or self.n_slots < 1:
             raise ValueError(f"CosimConfig.n_slots must be an integer >= 1, got {self.n_slots!r}")
@@ -370,6 +373,9 @@ class CoSimulation:
         world_seed, sound_seed, noise_seed, audio_seed, visual_seed = run_streams(seed)
         self.world = World(scenario, np.random.default_rng(world_seed))
         self.head = self.world.head
+        #: Frames between camera images: the config's, else the scenario's.
+        self.camera_every = (self.world.spec.camera_every if config.camera_every is None
+                             else config.camera_every)
         self.n_samples = frame_samples(scenario, config)
         self.sounds = SoundScene(scenario, config.fs, config.levels_db_spl,
                                  sound_seed.spawn(scenario.n_objects))
@@ -513,10 +519,10 @@ class CoSimulation:
     def _visual_labels(self, tracks, azimuths: np.ndarray,
                        n: int) -> tuple[np.ndarray, np.ndarray]:
         """Visual label per track, and whether the camera saw anything for it: from a new
-        image every ``camera_every`` frames, else the track's from the last image."""
+        image every :attr:`camera_every` frames, else the track's from the last image."""
         if self.visual_expert is None:
             return np.zeros(len(tracks), dtype=np.int64), np.zeros(len(tracks), dtype=bool)
-        if n % self.config.camera_every == 0:
+        if n % self.camera_every == 0:
             image = self.world.render(segmentation=False)
             if self.config.keep_images:
                 self.images.append((n, image.rgb))

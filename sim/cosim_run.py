@@ -390,8 +390,9 @@ def register(subparsers) -> None:
     parser.add_argument("--label-runs", type=int, default=None, metavar="N",
                         help="runs of the label-level twin in the table (default: --runs)")
     parser.add_argument("--workers", type=int, default=1, help="local processes (1)")
-    parser.add_argument("--camera-every", type=int, default=1, metavar="K",
-                        help="render the camera every K frames (1: 50 Hz; 5: 10 Hz)")
+    parser.add_argument("--camera-every", type=int, default=None, metavar="K",
+                        help="render the camera every K frames (1: 50 Hz; 5: 10 Hz; default: "
+                             "the scenario's world.camera.every_n_frames, else 1)")
     # sim.cosim.LOCALISERS, spelled out: the parser is built without importing PyBullet
     parser.add_argument("--localiser", choices=("binaural", "oracle"), default="binaural",
                         help="where the tracks come from: the localisation expert on the ears "
@@ -417,12 +418,15 @@ def _validate(args):
         raise InputError("command line", "--strategy",
                          f"unknown strategy {unknown[0] if unknown else args.strategy!r}; "
                          f"known: {', '.join(STRATEGIES)}")
+    repeated = [s for k, s in enumerate(strategies) if s in strategies[:k]]
+    if repeated:
+        raise InputError("command line", "--strategy", f"strategy {repeated[0]!r} given twice")
     if args.label_runs is None:
         args.label_runs = args.runs
     for name, value, low in (("--runs", args.runs, 1), ("--label-runs", args.label_runs, 1),
                              ("--workers", args.workers, 1),
                              ("--camera-every", args.camera_every, 1), ("--seed", args.seed, 0)):
-        if value < low:
+        if value is not None and value < low:
             raise InputError("command line", name, f"must be >= {low}, got {value}")
     if args.error_rate is not None and not 0.0 <= args.error_rate <= 1.0:
         raise InputError("command line", "--error-rate", f"must be in [0, 1], got {args.error_rate:g}")
@@ -430,7 +434,11 @@ def _validate(args):
     scenario = load_scenario(args.scenario)
     if args.error_rate is not None:
         scenario = scenario.with_error_rate(args.error_rate)
-    check_writable(args.out)
+    if args.camera_every is None:
+        from sim.scene import resolve_scene
+
+        args.camera_every = resolve_scene(scenario)[0].camera_every
+    check_writable(args.out, files=_products())
     from sim.cosim import _one_rate
 
     config = CosimConfig(model=model, camera_every=args.camera_every, localiser=args.localiser)
@@ -566,17 +574,30 @@ def _strategy_files(name: str) -> tuple[str, str, str]:
     return f"log_{name}.csv", f"audio_{name}.wav", f"head_yaw_{name}.png"
 
 
+def _products() -> tuple[str, ...]:
+    """Every file ``dwmod cosim`` may write in its output folder."""
+    from dwmod import STRATEGIES
+
+    return ("metrics.json", _VIDEO, _FOCUS_PLOT,
+            *(f for name in STRATEGIES for f in _strategy_files(name)))
+
+
 def write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed,
                   activity=None):
     """Write the logs, metrics, figures, audio and video of the runs, and print the table;
     ``activity`` is the label-level twin's sound activity (:func:`label_level_activity`),
     ``None`` for a run without the twin (interrupted)."""
-    from dwmod import STRATEGIES, __version__
+    from dwmod import __version__
     from sim import figures
     from sim.binaural import write_wav
 
     by_strategy = {name: [r for r in results if r.strategy == name] for name in strategies}
-    stats = {name: summarise_runs(scenario, runs) for name, runs in by_strategy.items() if runs}
+    # A run cut short by an interruption is in the logs, not in the statistics: its moves
+    # are a part of a run's, and an ignition it stopped within 1 s of is no miss.
+    finished = {name: [r for r in runs if not r.interrupted] for name, runs in by_strategy.items()}
+    stats = {name: summarise_runs(scenario, runs) for name, runs in finished.items() if runs}
+    partial = {name: len(runs) - len(finished[name]) for name, runs in by_strategy.items()
+               if len(runs) > len(finished[name])}
     complete = not interrupted
     twin, neck, neck_speed = {}, {}, None
     if complete and activity is not None:
@@ -589,9 +610,12 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
         "dwmod_version": __version__,
         "scenario": scenario.name, "scenario_file": scenario.source, "runs": args.runs,
         "label_runs": len(activity) if twin else 0,
-        "seed": args.seed, "error_rate": args.error_rate, "camera_every": args.camera_every,
+        "seed": args.seed, "camera_every": args.camera_every,
+        # --error-rate, else the scenario's own (one ε, or "per label")
+        "error_rate": (scenario.single_error_rate()
+                       if scenario.single_error_rate() is not None else "per label"),
         "localiser": config.localiser,
-        "workers": args.workers, "interrupted": interrupted,
+        "workers": args.workers, "interrupted": interrupted, "partial_runs": partial,
         "variance": "population (ddof=0) over runs",
         "facing_tolerance_deg": math.degrees(FACING_TOLERANCE),
         "model": asdict(model), "strategies": stats, "label_level": twin,
@@ -608,9 +632,10 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
               "tracks (id:azimuth_deg:active:audio:visual:weight:object)",
               *(f"true_azimuth_o{o.id}_deg" for o in scenario.objects),
               *(f"sounding_o{o.id}" for o in scenario.objects)]
-    products = (_VIDEO, _FOCUS_PLOT, *(f for name in STRATEGIES for f in _strategy_files(name)))
-    with OutputDir(args.out, products=products) as out:
+    with OutputDir(args.out, products=_products()) as out:
         for name, runs in by_strategy.items():
+            if not runs:                           # not started before an interruption
+                continue
             log, audio, head_yaw = _strategy_files(name)
             text = io.StringIO()
             writer = csv.writer(text, lineterminator="\n")
@@ -618,9 +643,9 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
             for r in runs:
                 text.write(r.log_csv)
             atomic_write_text(out.path(log), text.getvalue())
-            if runs and runs[0].audio is not None and runs[0].audio.size:
+            if runs[0].audio is not None and runs[0].audio.size:
                 write_wav(out.path(audio), runs[0].audio, config.fs, peak_normalise=True)
-            if runs and runs[0].yaw.size:
+            if runs[0].yaw.size:
                 atomic_write_bytes(out.path(head_yaw),
                                    figures.head_yaw_over_truth(scenario, runs[0], name))
         if results:
@@ -639,10 +664,13 @@ def format_table(metrics: dict, elapsed: float) -> str:
             else format(value, spec)
 
     label_runs = metrics.get("label_runs", metrics["runs"])
+    rate = metrics.get("error_rate")
+    rate = f", ε = {rate:g}" if isinstance(rate, float) else f", ε {rate}" if rate else ""
     lines = [f"Scenario '{metrics['scenario']}', {metrics['runs']} run(s) per strategy"
              + (f" (label level: {label_runs})"
                 if metrics["label_level"] and label_runs != metrics["runs"] else "")
-             + f", seed {metrics['seed']}, camera every {metrics['camera_every']} frame(s)"
+             + f", seed {metrics['seed']}{rate}"
+             + f", camera every {metrics['camera_every']} frame(s)"
              + (", ground-truth tracks (--localiser oracle)"
                 if metrics.get("localiser") == "oracle" else "")
              + (" — INTERRUPTED, partial results" if metrics["interrupted"] else ""),
@@ -670,6 +698,10 @@ def format_table(metrics: dict, elapsed: float) -> str:
         lines.append(f"fire<1s, 95 % Wilson interval{over}: "
                      + ", ".join(f"{name} {low:.2f}-{high:.2f}" + ("" if same else f" ({count})")
                                  for name, ((low, high), count) in intervals.items()))
+    if metrics.get("partial_runs"):
+        lines.append("cut short by the interruption (in the logs, not in the statistics): "
+                     + ", ".join(f"{name} {count} run(s)"
+                                 for name, count in metrics["partial_runs"].items()))
     if metrics.get("label_level_neck"):
         speed = metrics.get("label_level_speed_deg_s")
         head = "instant turns (the paper's)" if speed is None else f"turns at {speed:.0f}°/s"

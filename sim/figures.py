@@ -148,21 +148,25 @@ def mean_focus(scenario: Scenario, focus: dict[str, np.ndarray], runs: int,
 
 def moves_versus_error_rate(rates: np.ndarray, stats: dict[str, dict[str, list]],
                             ideal_moves: int) -> bytes:
-    """Head movements (mean ± standard deviation over runs) against the error rate."""
+    """Head movements against the error rate: the mean over runs, and the band from the
+    10th to the 90th percentile of the runs (the counts are skewed: at ε = 0.1 most
+    binary-weighting runs make the ideal number and a few make dozens, so a mean ± sd band
+    would reach below zero)."""
     fig = Figure(figsize=(6.4, 4.0), layout="constrained")
     ax = fig.add_subplot()
     for name, values in stats.items():
-        mean = np.asarray(values["mean_moves"])
-        std = np.sqrt(np.asarray(values["var_moves"]))
         colour = STRATEGY_COLOURS.get(name)
-        ax.plot(rates, mean, "o-", color=colour, label=name)
-        ax.fill_between(rates, np.maximum(mean - std, 0.5), mean + std, color=colour, alpha=0.15)
-    ax.axhline(ideal_moves, color=STRATEGY_COLOURS["ideal"], linestyle="--", label="ideal")
+        ax.plot(rates, values["mean_moves"], "o-", color=colour, label=name)
+        ax.fill_between(rates, values["moves_p10"], values["moves_p90"], color=colour,
+                        alpha=0.15, linewidth=0)
+    ax.axhline(ideal_moves, color="black", linestyle=(0, (4, 3)), linewidth=1.2, zorder=3,
+               label=f"ideal ({ideal_moves})")
     ax.set_yscale("log")
     plain_log_ticks(ax.yaxis)
     ax.set_xlabel("error rate ε of both experts")
-    ax.set_ylabel("head movements per run (mean ± sd)")
-    ax.set_title("Head movements versus classification error rate")
+    ax.set_ylabel("head movements per run")
+    ax.set_title("Head movements versus classification error rate\n"
+                 "line: mean over runs; band: 10th to 90th percentile", fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, which="both")
     return _png(fig)

@@ -336,6 +336,10 @@ def format_table(rows: list[dict]) -> str:
                      f"{r['raw_lateral_rms_deg']:>10.2f}° {r['raw_lateral_p95_deg']:>7.2f}° "
                      f"{r['tracked_rms_deg']:>10.2f}° {r['tracked_found']:>6.1%} "
                      f"{r['front_back_confusion']:>10.1%}")
+    lines.append("raw lat RMS, raw p95: lateral error of the matched GCC-PHAT peaks, per "
+                 "frame; tracked RMS: of the track matched to each source, from 0.5 s;")
+    lines.append("found: sources with a track within 30°; front/back: tracks nearer the "
+                 "source's mirror image than the source at the end of the run")
     return "\n".join(lines)
 
 
@@ -389,13 +393,17 @@ def register(subparsers) -> None:
     parser.set_defaults(func=main)
 
 
+#: The files the suite writes in its output folder.
+PRODUCTS = ("localisation.json", "error_vs_azimuth.png", "front_back_confusion.png")
+
+
 def main(args: argparse.Namespace) -> int:
     """Run the suite, print the table, write the files."""
-    check_suite_arguments(args)
+    check_suite_arguments(args, PRODUCTS)
     start = time.perf_counter()
     result = run_suite(args.quick, args.seed)
     elapsed = time.perf_counter() - start
-    with OutputDir(args.out) as out:
+    with OutputDir(args.out, products=PRODUCTS) as out:
         atomic_write_text(out.path("localisation.json"),
                           json.dumps({**result["summary"], "table": result["rows"],
                                       "raw_rms_by_azimuth_deg": result["per_azimuth"],
@@ -404,6 +412,5 @@ def main(args: argparse.Namespace) -> int:
     print(format_table(result["rows"]))
     print()
     print(format_summary(result["summary"]))
-    print(f"wrote {args.out}/localisation.json, error_vs_azimuth.png, front_back_confusion.png "
-          f"({elapsed:.1f} s)")
+    print(f"wrote {args.out}/{', '.join(PRODUCTS)} ({elapsed:.1f} s)")
     return 0

@@ -17,13 +17,18 @@ from pathlib import Path
 from sim.errors import InputError
 
 
-def check_writable(directory: str | os.PathLike, field: str = "--out") -> Path:
-    """Fail early, with a clear message, when ``directory`` cannot be created or written.
+def check_writable(directory: str | os.PathLike, field: str = "--out",
+                   files: tuple[str, ...] = ()) -> Path:
+    """Fail early, with a clear message, when ``directory`` cannot be created or written,
+    or when one of the ``files`` to be written there exists as something else than a file
+    (a folder of that name cannot be replaced by a file).
 
     The folder, or the nearest of its parents that exists, is tried by creating (and
     removing) a file in it: permission bits alone do not tell (root passes every
     ``os.access`` test, and pseudo and read-only file systems refuse what they allow).
     """
+    if not str(directory).strip():
+        raise InputError("command line", field, "must name a folder, got an empty string")
     path = Path(directory)
     if path.exists() and not path.is_dir():
         raise InputError("command line", field, f"{path} exists and is not a folder")
@@ -39,7 +44,17 @@ def check_writable(directory: str | os.PathLike, field: str = "--out") -> Path:
     except OSError as error:
         raise InputError("command line", field,
                          f"cannot write to {parent}: {error.strerror or error}") from None
+    _check_targets(path, files, field)
     return path
+
+
+def _check_targets(directory: Path, files, field: str) -> None:
+    """Refuse to write a file where a folder (or a socket, ...) of that name is."""
+    for name in files:
+        target = directory / name
+        if target.exists() and not target.is_file():
+            raise InputError("command line", field,
+                             f"cannot write {target}: it exists and is not a file")
 
 
 def _umask() -> int:
@@ -76,16 +91,18 @@ class OutputDir:
             fig.savefig(out.path("fig3.png"))
             atomic_write_text(out.path("results.json"), text)
 
-    On a clean exit the staged files replace those of the same name in the destination,
-    and the files named in ``products`` that this run did not write are removed: they are
-    an earlier run's (its other strategies, its video), which would otherwise sit beside
-    this run's results as if they were part of them. Other files are left alone. On an
-    exception nothing in the destination changes and the staging folder is removed.
+    ``products`` names every file the command may write there; each is checked at once
+    (:func:`check_writable`). On a clean exit the staged files replace those of the same
+    name in the destination, and the ``products`` that this run did not write are
+    removed: they are an earlier run's (its other strategies, its video), which would
+    otherwise sit beside this run's results as if they were part of them. Other files are
+    left alone. On an exception nothing in the destination changes and the staging folder
+    is removed.
     """
 
     def __init__(self, directory: str | os.PathLike, field: str = "--out",
                  products: tuple[str, ...] = ()):
-        self.directory = check_writable(directory, field)
+        self.directory = check_writable(directory, field, products)
         self._field = field
         self._products = tuple(products)
         self._staging: Path | None = None
@@ -112,9 +129,12 @@ class OutputDir:
         ``products`` not written again; return the destination paths."""
         if self._staging is None:
             return []
+        staged_files = sorted(p for p in self._staging.rglob("*") if p.is_file())
+        names = [str(p.relative_to(self._staging)) for p in staged_files]
+        _check_targets(self.directory, names, self._field)   # all, before any is moved
         moved = []
-        for staged in sorted(p for p in self._staging.rglob("*") if p.is_file()):
-            final = self.directory / staged.relative_to(self._staging)
+        for staged, name in zip(staged_files, names):
+            final = self.directory / name
             final.parent.mkdir(parents=True, exist_ok=True)
             os.replace(staged, final)
             moved.append(final)
@@ -126,11 +146,21 @@ class OutputDir:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if exc_type is None:
-            self.commit()
-        elif self._staging is not None:
-            shutil.rmtree(self._staging, ignore_errors=True)
-            self._staging = None
             try:
-                self.directory.rmdir()  # only if it is empty, i.e. we created it for nothing
-            except OSError:
-                pass
+                self.commit()
+            except BaseException:
+                self._discard()
+                raise
+        else:
+            self._discard()
+
+    def _discard(self) -> None:
+        """Remove the staged files, and the destination if it was made for nothing."""
+        if self._staging is None:
+            return
+        shutil.rmtree(self._staging, ignore_errors=True)
+        self._staging = None
+        try:
+            self.directory.rmdir()  # only if it is empty, i.e. we created it for nothing
+        except OSError:
+            pass

@@ -55,6 +55,8 @@ def run(args: argparse.Namespace) -> int:
     from sim.scenario import load_scenario
 
     out = _check_out(args.out)
+    if args.seed < 0:
+        raise InputError("command line", "--seed", f"must be >= 0, got {args.seed}")
     width, height = _parse_size(args.size)
     scenario = load_scenario(args.scenario)
     frame_index = frame_at(scenario, args.time)

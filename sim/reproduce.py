@@ -32,6 +32,9 @@ PAPER = {"ideal_moves": 6, "binary": {"mean_moves": 10.3, "var_moves": 4.69},
          "dynamic": {"mean_moves": 6.1, "var_moves": 0.23}}
 STRATEGY_ORDER = ("binary", "dynamic", "reflex")
 SWEEP_RATES = np.round(np.arange(0.0, 0.61, 0.1), 2)
+#: Every file ``dwmod reproduce`` may write in its output folder (the last with --sweep).
+PRODUCTS = ("results.json", "moves.csv", "fig3_weights.png", "fig4_timeline.png",
+            "fig5_mean_focus.png", "sweep_moves_vs_error_rate.png")
 
 
 def register(subparsers) -> None:
@@ -118,15 +121,8 @@ def _validate(args) -> tuple[Scenario, ModelConfig]:
     scenario = load_scenario(args.scenario or bundled_scenario_path("fire"))
     if args.error_rate is not None:
         scenario = scenario.with_error_rate(args.error_rate)
-    check_writable(args.out)
+    check_writable(args.out, files=PRODUCTS)
     return scenario, config
-
-
-def _error_rate_value(scenario: Scenario) -> float | str:
-    """The single error rate of the scenario, or ``"per object"`` when they differ."""
-    table = scenario.error_rate_table()
-    values = np.unique(table)
-    return float(values[0]) if values.size == 1 else "per object"
 
 
 def _run_strategies(scenario, config, seeds, batch_size, progress):
@@ -155,16 +151,22 @@ def run(args) -> int:
     with tqdm(total=total, unit="frame", unit_scale=True, file=sys.stderr, leave=False,
               disable=None, desc="dwmod reproduce") as bar:
         runs, stats = _run_strategies(scenario, config, seeds, args.batch_size, bar.update)
-        sweep = {name: {"mean_moves": [], "var_moves": [], "on_target_fraction": []}
+        sweep = {name: {"mean_moves": [], "var_moves": [], "on_target_fraction": [],
+                        "moves_p10": [], "moves_p90": []}
                  for name in STRATEGY_ORDER}
         for rate in sweep_rates:
-            _, swept = _run_strategies(scenario.with_error_rate(float(rate)), config, seeds,
-                                       args.batch_size, bar.update)
+            swept_runs, swept = _run_strategies(scenario.with_error_rate(float(rate)), config,
+                                                seeds, args.batch_size, bar.update)
             for name in STRATEGY_ORDER:
-                for key in sweep[name]:
+                for key in ("mean_moves", "var_moves", "on_target_fraction"):
                     sweep[name][key].append(swept[name][key])
+                low, high = np.percentile(count_moves(swept_runs[name].focus), [10, 90])
+                sweep[name]["moves_p10"].append(float(low))
+                sweep[name]["moves_p90"].append(float(high))
 
-    error_rate = _error_rate_value(scenario)
+    error_rate = scenario.single_error_rate()
+    if error_rate is None:
+        error_rate = "per object"
     results = {
         "dwmod_version": __version__,
         "scenario": scenario.name,
@@ -176,7 +178,8 @@ def run(args) -> int:
         "variance": "population (ddof=0) over runs",
         "model": asdict(config),
         "strategies": stats,
-        "paper": PAPER,
+        # the paper's figures are for its Scenario 2 (the bundled fire scenario) at ε = 0.4
+        "paper": PAPER if scenario.name == "fire" and error_rate == 0.4 else None,
     }
     if args.sweep:
         results["sweep"] = {"error_rates": sweep_rates.tolist(), "strategies": sweep}
@@ -190,7 +193,7 @@ def run(args) -> int:
     for r in range(args.runs):
         writer.writerow([r, *(int(moves[name][r]) for name in STRATEGY_ORDER)])
 
-    with OutputDir(args.out, products=("sweep_moves_vs_error_rate.png",)) as out:
+    with OutputDir(args.out, products=PRODUCTS) as out:
         atomic_write_text(out.path("results.json"), json.dumps(results, indent=2) + "\n")
         atomic_write_text(out.path("moves.csv"), csv_text.getvalue())
         atomic_write_bytes(out.path("fig3_weights.png"),
@@ -213,16 +216,17 @@ def format_table(results: dict, rate_text: str) -> str:
         return "-" if value is None or (isinstance(value, float) and math.isnan(value)) \
             else format(value, spec)
 
+    paper_figures = results["paper"] or {}
     lines = [f"Scenario '{results['scenario']}', {results['runs']} runs, {rate_text}, "
              f"seed {results['seed']}",
              f"{'':<9}{'head movements':>22}{'paper':>16}{'on target':>11}{'latency':>10}",
              f"{'':<9}{'mean':>11}{'variance':>11}{'mean':>8}{'var':>8}{'fraction':>11}"
              f"{'s':>10}",
              f"{'ideal':<9}{results['ideal_moves']:>11d}{0:>11.2f}"
-             f"{PAPER['ideal_moves']:>8d}{'':>8}{1.0:>11.3f}{'':>10}"]
+             f"{fmt(paper_figures.get('ideal_moves'), 'd'):>8}{'':>8}{1.0:>11.3f}{'':>10}"]
     for name in STRATEGY_ORDER:
         s = results["strategies"][name]
-        paper = PAPER.get(name, {})
+        paper = paper_figures.get(name, {})
         lines.append(f"{name:<9}{s['mean_moves']:>11.2f}{s['var_moves']:>11.2f}"
                      f"{fmt(paper.get('mean_moves'), '.1f'):>8}"
                      f"{fmt(paper.get('var_moves'), '.2f'):>8}"

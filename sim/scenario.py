@@ -1,5 +1,5 @@
-"""Scenario files: YAML read at the edge with ``yaml.safe_load``, validated into frozen
-dataclasses.
+"""Scenario files: YAML read at the edge (PyYAML's safe loader, refusing a key given
+twice), validated into frozen dataclasses.
 
 A scenario describes one environment at the label level, as the paper's generator of
 environments and perceptual events (GEPE, §IV-A) does: the label sets of each modality,
@@ -189,6 +189,11 @@ class Scenario:
         """ε per object, modality and true label, shape ``(n_objects, n_modalities, L)``."""
         return np.stack([o.error_rates for o in self.objects])
 
+    def single_error_rate(self) -> float | None:
+        """The ε of every object, modality and label when they are all one, else ``None``."""
+        values = np.unique(self.error_rate_table())
+        return float(values[0]) if values.size == 1 else None
+
     def with_error_rate(self, rate: float) -> "Scenario":
         """The same scenario with every error rate (all objects, modalities, labels) = rate."""
         check_rate(rate, self.source, "error rate")
@@ -309,6 +314,34 @@ def bundled_scenario_path(name: str) -> Path:
     return path
 
 
+class _DuplicateKey(Exception):
+    def __init__(self, key, first_line: int, line: int):
+        super().__init__(key)
+        self.key, self.first_line, self.line = key, first_line, line
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses a mapping with a key given twice: YAML forbids it,
+    and PyYAML would keep the last one silently (a second ``n_frames:`` lower in the file
+    would change the scenario without a word)."""
+
+
+def _unique_mapping(loader: _UniqueKeyLoader, node, deep: bool = False):
+    lines: dict = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            if key in lines:
+                raise _DuplicateKey(key, lines[key], key_node.start_mark.line + 1)
+            lines[key] = key_node.start_mark.line + 1
+        except TypeError:          # an unhashable key: construct_mapping says so
+            pass
+    return loader.construct_mapping(node, deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _unique_mapping)
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file.
 
@@ -327,7 +360,10 @@ def load_scenario(path: str | Path) -> Scenario:
     except (OSError, UnicodeDecodeError) as error:
         raise InputError(source, "(file)", f"cannot be read: {error}") from None
     try:
-        raw = yaml.safe_load(text)
+        raw = yaml.load(text, Loader=_UniqueKeyLoader)
+    except _DuplicateKey as error:
+        raise InputError(source, str(error.key),
+                         f"given twice, at lines {error.first_line} and {error.line}") from None
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""

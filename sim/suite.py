@@ -19,9 +19,10 @@ def add_suite_arguments(parser: argparse.ArgumentParser, default_out: str,
     parser.add_argument("--seed", type=int, default=0, help="seed of the suite (default 0)")
 
 
-def check_suite_arguments(args: argparse.Namespace) -> None:
-    """Refuse an output folder that cannot be written or a negative seed, before any work."""
-    check_writable(args.out)
+def check_suite_arguments(args: argparse.Namespace, files: tuple[str, ...] = ()) -> None:
+    """Refuse an output folder that cannot be written (or where one of the ``files`` the
+    suite writes is a folder) or a negative seed, before any work."""
+    check_writable(args.out, files=files)
     if args.seed < 0:
         raise InputError("command line", "--seed", f"must be a non-negative integer, got {args.seed}")
 

@@ -336,6 +336,11 @@ def _kind_name(row: dict) -> str:
     return "person orange" if tuple(row["rgb"]) == ORANGE_RGB else "person"
 
 
+def _percent(value: float, width: int) -> str:
+    """A fraction in %, or "-" where there was nothing to score (NaN)."""
+    return f"{'-':>{width}}" if math.isnan(value) else f"{value:>{width}.1%}"
+
+
 def format_table(tables: dict) -> str:
     """The tables as fixed-width text."""
     lines = []
@@ -347,8 +352,9 @@ def format_table(tables: dict) -> str:
             value = r[key]
             text = f"{value:g} m" if key == "distance_m" else (
                 f"{value:.2f}" if isinstance(value, float) else str(value))
-            lines.append(f"{text:>14} {r['objects']:>7d} {r['label_accuracy']:>8.1%} "
-                         f"{r['recall']:>7.1%} {r['precision']:>9.1%} {r['bearing_rms_deg']:>10.2f}°")
+            bearing = "-" if math.isnan(r["bearing_rms_deg"]) else f"{r['bearing_rms_deg']:.2f}°"
+            lines.append(f"{text:>14} {r['objects']:>7d} {_percent(r['label_accuracy'], 8)} "
+                         f"{_percent(r['recall'], 7)} {_percent(r['precision'], 9)} {bearing:>11}")
         lines.append("")
 
     block("distance", "distance_m", tables["distance"])
@@ -358,8 +364,8 @@ def format_table(tables: dict) -> str:
     header = f"{'occlusion':>14} {'objects':>7} {'accuracy':>8} {'recall':>7}"
     lines.extend([header, "-" * len(header)])
     for r in tables["occlusion"]:
-        lines.append(f"{r['occlusion']:>14} {r['objects']:>7d} {r['label_accuracy']:>8.1%} "
-                     f"{r['recall']:>7.1%}")
+        lines.append(f"{r['occlusion']:>14} {r['objects']:>7d} {_percent(r['label_accuracy'], 8)} "
+                     f"{_percent(r['recall'], 7)}")
     s = tables["side_by_side"]
     lines.extend(["", f"orange person beside a fire: {s['objects']} objects, label accuracy "
                   f"{s['label_accuracy']:.1%}"])
@@ -439,13 +445,17 @@ def register(subparsers) -> None:
     parser.set_defaults(func=main)
 
 
+#: The files the suite writes in its output folder.
+PRODUCTS = ("vision.json", "vision_eval.png", "bearing_error.png")
+
+
 def main(args: argparse.Namespace) -> int:
     """Run the suite, print the tables, write ``vision.json`` and the plots."""
-    check_suite_arguments(args)
+    check_suite_arguments(args, PRODUCTS)
     start = time.perf_counter()
     result = run_suite(args.quick, args.seed)
     elapsed = time.perf_counter() - start
-    with OutputDir(args.out) as out:
+    with OutputDir(args.out, products=PRODUCTS) as out:
         atomic_write_text(out.path("vision.json"), json.dumps(
             {**result["summary"], "tables": result["tables"], "objects": result["rows"]},
             indent=2) + "\n")
@@ -453,6 +463,6 @@ def main(args: argparse.Namespace) -> int:
     print(format_table(result["tables"]))
     print()
     print(format_summary(result["summary"]))
-    print(f"wrote {args.out}/vision.json, vision_eval.png, bearing_error.png "
+    print(f"wrote {args.out}/{', '.join(PRODUCTS)} "
           f"({result['frames']} frames, {elapsed:.1f} s)")
     return 0

@@ -396,13 +396,19 @@ def test_interrupted_run_keeps_what_was_logged(tmp_path, short_file, capsys, mon
         return real_step(self)
 
     monkeypatch.setattr(loop.CoSimulation, "step", step)
-    assert cosim(tmp_path, short_file, "--strategy", "dynamic", "--camera-every", "5") == 130
+    assert cosim(tmp_path, short_file, "--camera-every", "5") == 130
     out = tmp_path / "out"
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["interrupted"] is True
+    # the run cut short is logged, but a part of a run is not a run in the statistics
+    assert metrics["partial_runs"] == {"dynamic": 1} and metrics["strategies"] == {}
     rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
     assert len(rows) == 1 + 40 and all(len(r) == len(rows[0]) for r in rows)
-    assert "INTERRUPTED" in capsys.readouterr().out
+    # the strategies that never started have no (empty) log
+    assert not (out / "log_binary.csv").exists() and not (out / "log_reflex.csv").exists()
+    table = capsys.readouterr().out
+    assert "INTERRUPTED" in table
+    assert "cut short by the interruption (in the logs, not in the statistics): dynamic 1" in table
 
 
 def test_sigterm_stops_the_runs_under_way_and_keeps_what_they_logged(tmp_path, short_file,
@@ -462,6 +468,9 @@ def test_sigterm_stops_the_runs_under_way_and_keeps_what_they_logged(tmp_path, s
     # (nothing to keep) or, on a slow machine, a few frames later; run 3 never started.
     assert frames[0] == 120 and frames[1] == 31
     assert set(frames) <= {0, 1, 2} and frames.get(2, 0) <= 31
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["strategies"]["dynamic"]["runs"] == 1       # run 0, the one finished
+    assert metrics["partial_runs"] == {"dynamic": len(frames) - 1}
 
 
 def test_interrupted_label_level_keeps_the_co_simulated_runs(tmp_path, short_file, capsys,
@@ -484,11 +493,39 @@ def test_interrupted_label_level_keeps_the_co_simulated_runs(tmp_path, short_fil
     assert "INTERRUPTED" in table and "label level" not in table
 
 
+def test_the_scenario_sets_the_camera_rate_unless_told_otherwise(tmp_path, capsys):
+    every_4 = dict(SHORT, world={"room_size_m": [0, 0], "camera": {"every_n_frames": 4}})
+    path = tmp_path / "every_4.yaml"
+    path.write_text(yaml.safe_dump(every_4))
+    assert cosim(tmp_path, path, "--strategy", "dynamic", "--label-runs", "1") == 0
+    assert ", ε = 0, camera every 4 frame(s)" in capsys.readouterr().out
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    assert metrics["camera_every"] == 4 and metrics["error_rate"] == 0.0
+
+    def counted(render, drawn):
+        def draw(**kwargs):
+            drawn.append(kwargs)
+            return render(**kwargs)
+        return draw
+
+    for config, renders in ((CosimConfig(), 2), (CosimConfig(camera_every=2), 4)):
+        sim = CoSimulation(parse_scenario(every_4, "every_4.yaml"), config,
+                           np.random.SeedSequence(0))
+        drawn = []
+        sim.world.render = counted(sim.world.render, drawn)
+        for _ in range(8):
+            sim.step()
+        sim.close()
+        assert len(drawn) == renders
+
+
 @pytest.mark.parametrize("args, field", [
     (["--strategy", "dynamic,greedy"], "--strategy: unknown strategy 'greedy'"),
     (["--workers", "0"], "--workers: must be >= 1"),
     (["--label-runs", "0"], "--label-runs: must be >= 1"),
     (["--error-rate", "2"], "--error-rate: must be in [0, 1]"),
+    (["--strategy", "dynamic,reflex,dynamic"], "--strategy: strategy 'dynamic' given twice"),
+    (["--out", ""], "--out: must name a folder, got an empty string"),
 ])
 def test_bad_command_line_fails_before_any_work(tmp_path, short_file, capsys, args, field):
     assert cosim(tmp_path, short_file, *args) == 2
@@ -533,6 +570,35 @@ def test_a_folder_that_refuses_files_is_refused_before_any_work(tmp_path, short_
     assert main(["cosim", str(short_file), "--out", str(locked / "out"), "--workers", "1"]) == 2
     assert f"--out: cannot write to {locked}: Permission denied" in capsys.readouterr().err
     assert list(locked.iterdir()) == []
+
+
+def test_a_folder_where_an_output_file_goes_is_refused_before_any_work(tmp_path, short_file,
+                                                                       capsys, monkeypatch):
+    import sim.cosim_run
+
+    def no_run(task):
+        raise AssertionError("a run started")
+
+    monkeypatch.setattr(sim.cosim_run, "simulate_run", no_run)
+    (tmp_path / "out" / "log_binary.csv").mkdir(parents=True)
+    assert cosim(tmp_path, short_file, "--strategy", "dynamic") == 2
+    assert (f"--out: cannot write {tmp_path / 'out' / 'log_binary.csv'}: it exists and is not "
+            "a file") in capsys.readouterr().err
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["log_binary.csv"]
+
+
+def test_outputs_are_not_moved_in_part_when_one_cannot_be(tmp_path):
+    """A folder that appears, after the checks, where one of the files goes: no file is
+    moved in, none is left staged, and the error names it."""
+    from sim.errors import InputError
+    from sim.outputs import OutputDir, atomic_write_text
+
+    with pytest.raises(InputError, match="b.txt: it exists and is not a file"), \
+            OutputDir(tmp_path / "out") as out:
+        atomic_write_text(out.path("a.txt"), "a")
+        atomic_write_text(out.path("b.txt"), "b")
+        (tmp_path / "out" / "b.txt").mkdir()
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["b.txt"]
 
 
 def test_a_folder_that_fails_at_writing_time_gives_a_clear_error(tmp_path):

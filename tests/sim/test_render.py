@@ -93,6 +93,7 @@ def test_frame_and_default_yaw_follow_the_scenario(tmp_path):
     (["--pitch", "-40"], "--pitch"),
     (["--size", "big"], "--size"),
     (["--size", "4x3"], "--size"),
+    (["--seed", "-1"], "--seed"),
 ])
 def test_bad_options_are_refused_and_nothing_is_written(tmp_path, argv, field):
     out = tmp_path / "scene.png"

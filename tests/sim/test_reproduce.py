@@ -53,7 +53,11 @@ def test_sweep_and_model_options(tmp_path, capsys):
                      "--set", "window_frames=4", "--set", "labelling=window") == 0
     results = json.loads((tmp_path / "out" / "results.json").read_text())
     assert results["sweep"]["error_rates"] == [0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.6]
-    assert len(results["sweep"]["strategies"]["dynamic"]["mean_moves"]) == 7
+    dynamic = results["sweep"]["strategies"]["dynamic"]
+    assert len(dynamic["mean_moves"]) == 7
+    # the figure's band: the 10th and 90th percentiles of the runs' head movements
+    assert all(low <= high for low, high in zip(dynamic["moves_p10"], dynamic["moves_p90"]))
+    assert len(dynamic["moves_p90"]) == 7
     assert results["model"]["idle"] == "rest" and results["model"]["window_frames"] == 4
     assert (tmp_path / "out" / "sweep_moves_vs_error_rate.png").exists()
     # a run without the sweep into the same folder does not leave the old sweep's figure
@@ -120,6 +124,36 @@ def test_not_yaml_and_missing_file(tmp_path, capsys):
     assert reproduce(tmp_path, "--scenario", str(tmp_path / "nope.yaml")) == 2
     assert "nope.yaml: (file): no such file" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_key_given_twice_is_refused_with_both_lines(tmp_path, capsys):
+    text = FIRE.read_text()
+    assert "\nn_frames: 2000" in text
+    path = tmp_path / "twice.yaml"
+    path.write_text(text.replace("\nn_frames: 2000", "\nn_frames: 2000\nn_frames: 1900", 1))
+    line = text[:text.index("\nn_frames: 2000")].count("\n") + 2
+    assert reproduce(tmp_path, "--scenario", str(path)) == 2
+    assert (f"{path}: n_frames: given twice, at lines {line} and {line + 1}"
+            in capsys.readouterr().err)
+    assert not (tmp_path / "out").exists()
+
+
+def test_the_papers_figures_stand_beside_its_scenario_and_error_rate_only(tmp_path, capsys):
+    assert reproduce(tmp_path, "--runs", "4", "--error-rate", "0.2") == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[3].split()[:4] == ["ideal", "4", "0.00", "-"]
+    assert lines[4].split()[3:5] == ["-", "-"]
+    assert json.loads((tmp_path / "out" / "results.json").read_text())["paper"] is None
+    renamed = write_variant(tmp_path, lambda raw: raw.update(name="kitchen"))
+    assert reproduce(tmp_path, "--scenario", str(renamed), "--runs", "4") == 0
+    assert "10.3" not in capsys.readouterr().out
+
+
+def test_a_folder_where_an_output_file_goes_is_refused_before_any_work(tmp_path, capsys):
+    (tmp_path / "out" / "results.json").mkdir(parents=True)
+    assert reproduce(tmp_path, "--runs", "2") == 2
+    assert "results.json: it exists and is not a file" in capsys.readouterr().err
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["results.json"]
 
 
 @pytest.mark.parametrize("args, message", [

@@ -77,3 +77,18 @@ def test_a_bad_seed_is_refused_before_anything_is_written(tmp_path, capsys):
     assert main(["vision-eval", "--quick", "--seed", "-1", "--out", str(out)]) == 2
     assert "--seed" in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_a_bin_with_nothing_to_score_reads_as_a_dash():
+    """A fully hidden object has no detection to count for recall: "-", not "nan%"."""
+    row = {"objects": 1, "label_accuracy": 1.0, "recall": float("nan"),
+           "precision": float("nan"), "bearing_rms_deg": float("nan")}
+    tables = {key: [dict(row, **{field: value})] for key, field, value in (
+        ("distance", "distance_m", 2.0), ("position", "position", "centre"),
+        ("resolution", "resolution", "160x120"), ("kind", "kind", "person"),
+        ("occlusion", "occlusion", "[0.98, 1.00]"))}
+    tables["side_by_side"] = {"objects": 2, "label_accuracy": 1.0}
+    text = vision_eval.format_table(tables)
+    assert "nan" not in text
+    assert text.splitlines()[2].split() == ["2", "m", "1", "100.0%", "-", "-", "-"]
+    assert "[0.98, 1.00]       1   100.0%       -" in text
