@@ -249,7 +249,8 @@ class Detection:
         :meth:`VisualLabelExpert.detect`, rad, in ``[-π, π)``.
     azimuth_camera : float
         Bearing of the detection's column in the camera frame, rad (+ left of the optical
-        axis): ``atan((c_x − u) / f)``.
+        axis): ``atan((c_x − u) / f)``, the principal point ``c_x`` the renderer's,
+        ``W/2 + 1/2``.
     distance : float
         Estimated horizontal distance from ``origin``, m.
     distance_cue : str
@@ -407,7 +408,12 @@ class VisualLabelExpert:
         self._warm_shift = ((np.arange(256) + 20) % 180).astype(np.uint8)
         self._ramp = np.arange(max(width, height), dtype=np.float64)
         self._f = intrinsics.focal_length_px
-        self._cx, self._cy = width / 2.0, height / 2.0
+        # The principal point, in pixel coordinates (pixel i covers [i, i + 1)): the tiny
+        # renderer samples column i at x_ndc = 2 i / W - 1 and row j at
+        # y_ndc = 1 - 2 (j + 1) / H (measured; sim/room.py casts its rays alike), so its
+        # optical axis passes through the centre of pixel (W/2, H/2 - 1), half a pixel
+        # right of and above the image's centre.
+        self._cx, self._cy = width / 2.0 + 0.5, height / 2.0 - 0.5
         self._last: tuple | None = None  # (image, pose and origin, detections) of the last call
 
     # -- detection --------------------------------------------------------------------

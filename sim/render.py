@@ -172,11 +172,12 @@ def _draw_camera(axes, world, rgb, ids, intrinsics, yaw: float) -> None:
                    f"{math.degrees(intrinsics.vertical_fov):.0f}° view "
                    f"(the robot's own image: {world.head.camera.width}×"
                    f"{world.head.camera.height} px)", fontsize=10, color=_INK)
-    # pixel column u (centre at u + 0.5) sees head azimuth atan((W/2 − u − 0.5) / f)
+    # column u (drawn centred at x = u) looks along atan((W/2 − u) / f) from the head's
+    # direction: the tiny renderer's optical axis is at column W/2 (robot.vision)
     f = intrinsics.focal_length_px
     half = math.degrees(intrinsics.horizontal_fov / 2)
     relative = np.arange(-math.floor(half / 10) * 10, half + 1e-9, 10.0)
-    axes.set_xticks(width / 2 - 0.5 - f * np.tan(np.radians(relative)))
+    axes.set_xticks(width / 2 - f * np.tan(np.radians(relative)))
     axes.set_xticklabels([f"{_wrap_deg(math.degrees(yaw) + r):.0f}°" for r in relative],
                          fontsize=8, color=_MUTED)
     axes.set_xlim(-0.5, width - 0.5)

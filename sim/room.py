@@ -89,8 +89,10 @@ def pixel_rays(intrinsics: CameraIntrinsics) -> np.ndarray:
     scaled to 1 m forward, so that the distance along a ray is the depth along the optical
     axis; shape ``(3, height · width)``, float32, pixels in image order, read-only."""
     w, h = intrinsics.width, intrinsics.height
-    x_ndc = 2.0 * (np.arange(w) + 0.5) / w - 1.0    # the tiny renderer's columns
-    y_ndc = 1.0 - 2.0 * (np.arange(h) + 1.0) / h    # and rows, measured
+    # The tiny renderer's sampling of columns and rows, measured: against its drawing of
+    # the room as quads, 0.03 % of the pixels differ (0.08 % with columns at i + 0.5).
+    x_ndc = 2.0 * np.arange(w) / w - 1.0
+    y_ndc = 1.0 - 2.0 * (np.arange(h) + 1.0) / h
     rays = np.empty((3, h, w), dtype=np.float32)
     rays[0] = 1.0
     rays[1] = -x_ndc[None, :] * math.tan(intrinsics.horizontal_fov / 2.0)

@@ -56,6 +56,19 @@ def test_persons_in_every_clothing_colour_are_persons_with_their_bearing(rgb, di
     assert abs(math.degrees(wrap_angle(detections[0].azimuth_world - azimuth[0]))) < 1.0
 
 
+@pytest.mark.parametrize("size", [(80, 60), (160, 120), (320, 240)])
+def test_a_person_straight_ahead_is_seen_straight_ahead_at_any_resolution(size):
+    """The bearing is taken on the renderer's own pixel grid: half a pixel off, a person
+    on the optical axis would be seen 0.38°, 0.19° and 0.09° to its side here."""
+    image, position, rotation, origin, azimuth = render(
+        [("person", scene.CLOTHING_PALETTE[0], 2.0, 0.0)], size=size)
+    camera = CAMERA.with_resolution(*size)
+    (person,) = VisualLabelExpert(VisionConfig(labels=LABELS), camera).detect(
+        image.rgb, position, rotation, origin)
+    error = math.degrees(wrap_angle(person.azimuth_world - azimuth[0]))
+    assert abs(error) < 0.25 * math.degrees(camera.horizontal_fov) / size[0], error
+
+
 @pytest.mark.parametrize("distance", [1.0, 2.0, 4.0, 6.0])
 def test_a_fire_is_a_fire_with_its_bearing(distance):
     image, position, rotation, origin, azimuth = render(
@@ -115,8 +128,9 @@ def test_the_bearing_follows_the_pixel_column_and_the_camera_orientation():
         cv2.fillPoly(image, [np.array(points)], colour)
     (fire,) = expert().detect(image, np.zeros(3) + [0, 0, 1.1], rotation)
     assert fire.label == FIRE
-    # column u (continuous) → azimuth atan((c_x − u) / f) left of the optical axis
-    expected = math.atan((80.0 - fire.column) / CAMERA.focal_length_px)
+    # column u (continuous, pixel i covering [i, i + 1)) → azimuth atan((c_x − u) / f)
+    # left of the optical axis, which the tiny renderer puts at c_x = W/2 + 1/2
+    expected = math.atan((80.5 - fire.column) / CAMERA.focal_length_px)
     assert fire.azimuth_camera == pytest.approx(expected)
     assert fire.column == pytest.approx(47.5, abs=1.0)
     assert math.degrees(wrap_angle(fire.azimuth_world - yaw - expected)) == pytest.approx(0.0, abs=1e-6)

@@ -53,7 +53,7 @@ def test_the_backdrop_draws_the_room_as_the_tiny_renderer_draws_its_quads(room_s
             differing += (~same).sum()
             room = same & ~bodies & (reference.depth < world.head.camera.far)
             assert ours.depth[room] == pytest.approx(reference.depth[room], abs=0.05)
-        assert differing / (len(POSES) * ours.segmentation.size) < 0.003
+        assert differing / (len(POSES) * ours.segmentation.size) < 0.0005
     finally:
         world.close()
 
@@ -78,9 +78,11 @@ def test_pixel_rays_are_one_metre_forward_and_span_the_field_of_view():
     rays = pixel_rays(intrinsics).reshape(3, 120, 160)
     assert np.all(rays[0] == 1.0)
     tan_h = math.tan(intrinsics.horizontal_fov / 2)
-    # column 0 is the image's left (+y), the last its right
-    assert rays[1, 0, 0] == pytest.approx(tan_h * (1 - 1 / 160))
-    assert rays[1, 0, -1] == pytest.approx(-tan_h * (1 - 1 / 160))
+    # column 0 is the image's left (+y), the last its right; the renderer's axis is at
+    # column 80 (robot.vision)
+    assert rays[1, 0, 0] == pytest.approx(tan_h)
+    assert rays[1, 0, -1] == pytest.approx(-tan_h * (1 - 2 / 160))
+    assert rays[1, 0, 80] == 0.0
     assert rays[2, 0, 0] > 0 > rays[2, -1, 0]  # row 0 is the top
     assert not pixel_rays(intrinsics).flags.writeable
 
