@@ -5,7 +5,9 @@ first CPU it may use). On the bundled fire scenario at 16 kHz with the 160×120 
 it prints, for the camera rendered every frame (50 Hz) and every 5th frame (10 Hz):
 
 - the real-time factor of the loop (simulated seconds per wall second, construction
-  excluded), and the share of each stage;
+  excluded) over ``--runs`` seeded runs (3), each run's, the share of the frames on which
+  the camera drew a new image (a run's cost follows its course: the camera draws only
+  when the head moved or a changed body is in view), and the cost of each stage;
 - the peak resident memory of the process.
 
 ``--hour`` also runs one simulated hour (the fire scenario's objects kept present, 180 000
@@ -66,25 +68,56 @@ def timed_stages(sim) -> dict:
     return spent
 
 
-def measure(scenario, camera_every: int, frames: int) -> None:
+def count_drawings() -> list:
+    """Count the images the tiny renderer draws (the world gives a kept image again when
+    nothing in view changed): one entry per drawing."""
+    from robot import camera
+
+    drawn: list = []
+    inner = camera.render
+
+    def render(*args, **kwargs):
+        drawn.append(1)
+        return inner(*args, **kwargs)
+
+    camera.render = render
+    return drawn
+
+
+def measure(scenario, camera_every: int, frames: int, runs: int, drawn: list) -> None:
+    """Time ``runs`` seeded runs (the children of seed 0, as ``dwmod cosim`` seeds them):
+    what a run costs depends on its course (the camera draws only when the head moved or
+    a changed body is in view), so one run is not the measure."""
     from sim.cosim import CoSimulation, CosimConfig
 
-    sim = CoSimulation(scenario, CosimConfig(error_rate=0.4, camera_every=camera_every),
-                       np.random.SeedSequence(0))
-    spent = timed_stages(sim)
-    start = time.perf_counter()
-    for _ in range(frames):
-        sim.step()
-    wall = time.perf_counter() - start
-    sim.close()
-    rate = frames * scenario.frame_s / wall
+    spent: dict = defaultdict(float)
+    wall, rates, draws = 0.0, [], 0
+    for seed in np.random.SeedSequence(0).spawn(runs):
+        sim = CoSimulation(scenario, CosimConfig(error_rate=0.4, camera_every=camera_every),
+                           seed)
+        stages = timed_stages(sim)
+        del drawn[:]
+        start = time.perf_counter()
+        for _ in range(frames):
+            sim.step()
+        run_wall = time.perf_counter() - start
+        sim.close()
+        draws += len(drawn)
+        wall += run_wall
+        rates.append(frames * scenario.frame_s / run_wall)
+        for stage, seconds in stages.items():
+            spent[stage] += seconds
+    total = frames * runs
+    rate = total * scenario.frame_s / wall
     hz = 1.0 / (camera_every * scenario.frame_s)
     print(f"camera every {camera_every} frame(s) ({hz:.0f} Hz): {rate:5.1f}× real time, "
-          f"{1000 * wall / frames:.2f} ms per 20 ms frame")
+          f"{1000 * wall / total:.2f} ms per 20 ms frame over {runs} run(s) "
+          f"({', '.join(f'{r:.1f}×' for r in rates)}); an image drawn on {draws / total:.0%} "
+          "of the frames")
     for stage, seconds in sorted(spent.items(), key=lambda kv: -kv[1]):
-        print(f"    {stage:<26}{1000 * seconds / frames:7.3f} ms/frame")
+        print(f"    {stage:<26}{1000 * seconds / total:7.3f} ms/frame")
     other = wall - sum(spent.values())
-    print(f"    {'loop, ground truth, labels':<26}{1000 * other / frames:7.3f} ms/frame")
+    print(f"    {'loop, ground truth, labels':<26}{1000 * other / total:7.3f} ms/frame")
 
 
 def hour(scenario) -> None:
@@ -119,6 +152,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--frames", type=int, default=2000,
                         help="frames per measurement (2000: the whole scenario)")
+    parser.add_argument("--runs", type=int, default=3,
+                        help="seeded runs per measurement (3)")
     parser.add_argument("--hour", action="store_true", help="also run one simulated hour")
     args = parser.parse_args()
     cpu = pin_to_one_core()
@@ -129,8 +164,9 @@ def main() -> int:
 
     scenario = load_scenario(bundled_scenario_path("fire"))
     print(f"one core (cpu {cpu}), fire scenario, 16 kHz, 160×120 camera, ε = 0.4")
+    drawn = count_drawings()
     for every in (1, 5):
-        measure(scenario, every, args.frames)
+        measure(scenario, every, args.frames, args.runs, drawn)
     print(f"peak resident memory: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB")
     if args.hour:
         hour(scenario)
