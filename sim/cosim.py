@@ -20,7 +20,8 @@ data flows, one object per stage:
    track birth (:class:`TrackSlots`), present while its track is heard or seen;
 7. **model** — DWmod's motor order, a world azimuth (:class:`dwmod.DynamicWeighting`);
 8. **joints** — the order becomes the neck yaw target, reached under the head's velocity
-   limit during the next frame's physics.
+   limit during the next frame's physics (an order within the neck's 0.5° deadband of
+   its target leaves it as it is).
 
 The frame rate (20 ms) and the physics step (``physics_substeps`` per frame) stay apart,
 as dm_control keeps its control and physics rates. Every random stream is spawned from the
@@ -92,6 +93,17 @@ class CosimConfig:
         A track counts as sounding until this long after its last measurement, s (for
         the sound onsets the reflex strategy reacts to); an object is present to the
         model while its track sounds or the camera sees it.
+    neck_deadband : float
+        An order within this of the neck's current yaw target leaves the target as it
+        is, rad (0.5° by default; 0 follows every order). While the head holds a talker,
+        the order follows the track's estimate, which moves by hundredths to tenths of a
+        degree from frame to frame: a servo loop of a real neck ignores such corrections
+        (far below the 10° within which the head counts as facing, and below a pixel of
+        the 160×120 camera, 0.375°), and a head that does not move keeps its last camera
+        image and its ears' filters. On 192 runs at 10 Hz it changed the fire turns within
+        1 s from 158 to 154 and the time on target from 0.598 to 0.604 (noise); with the
+        camera every frame the loop runs 11.0× real time instead of 9.0×
+        (``benchmarks/bench_cosim.py``).
     localiser : {"binaural", "oracle"}
         Where the tracks come from: the localisation expert on the ear signals
         (default), or the ground truth (:class:`OracleTracks`), so that what the rest of
@@ -114,6 +126,7 @@ class CosimConfig:
     truth_gate: float = math.radians(20.0)
     reid_gate: float = math.radians(10.0)
     activity_hangover_s: float = 0.3
+    neck_deadband: float = math.radians(0.5)
     localiser: str = "binaural"
     keep_audio: bool = False
     keep_images: bool = False
@@ -133,6 +146,9 @@ class CosimConfig:
                              f"got {self.camera_every!r}")
         if isinstance(self.n_slots, bool) or not isinstance(self.n_slots, int) or self.n_slots < 1:
             raise ValueError(f"CosimConfig.n_slots must be an integer >= 1, got {self.n_slots!r}")
+        if not (math.isfinite(self.neck_deadband) and 0.0 <= self.neck_deadband < math.pi):
+            raise ValueError(f"CosimConfig.neck_deadband must be in [0, π) rad, "
+                             f"got {self.neck_deadband!r}")
         if self.localiser not in LOCALISERS:
             raise ValueError(f"CosimConfig.localiser must be one of {', '.join(LOCALISERS)}, "
                              f"got {self.localiser!r}")
@@ -466,8 +482,12 @@ class CoSimulation:
                                           (visual, visual_sensed))
         # 7. model: the motor order.
         order = self.model.step(observations)
-        # 8. joints: the order becomes the neck yaw target, under the velocity limit.
-        self.head.set_target(float(wrap_angle(order.azimuth[0])))  # the base faces +x
+        # 8. joints: the order becomes the neck yaw target, under the velocity limit,
+        # unless it is within the neck's deadband of the target it has.
+        goal = float(wrap_angle(order.azimuth[0]))                # the base faces +x
+        held = self.head.target
+        if held is None or abs(float(wrap_angle(goal - held[0]))) >= cfg.neck_deadband:
+            self.head.set_target(goal)
         self.frame += 1
         weights = order.weights[0]
         focus_slot = int(order.focus[0])

@@ -258,6 +258,24 @@ def test_a_track_settled_in_front_hears_the_source_behind_at_its_mirror_image(sh
                                  np.array([True])).tolist() == [-1, 0]
 
 
+def test_the_neck_ignores_orders_within_its_deadband(short):
+    from dataclasses import replace
+
+    sim = CoSimulation(short, CosimConfig(camera_every=5), np.random.SeedSequence(0))
+    orders = iter(np.radians([40.0, 40.3, 40.6, 40.9, 40.0]))
+    step = sim.model.step
+    sim.model.step = lambda obs: replace(step(obs), azimuth=np.array([next(orders)]))
+    targets = []
+    for _ in range(5):
+        sim.step()
+        targets.append(round(math.degrees(sim.head.target[0]), 3))
+    sim.close()
+    # 0.3° from the target: kept; 0.6°: taken; 0.3° from that: kept; back to 40°: taken
+    assert targets == [40.0, 40.0, 40.6, 40.6, 40.0]
+    with pytest.raises(ValueError, match="neck_deadband"):
+        CosimConfig(neck_deadband=-0.1)
+
+
 def test_track_slots_keep_objects_across_track_breaks():
     slots = TrackSlots(3, math.radians(10))
     s, freed = slots.assign([7], np.radians([50.0]), 0)
