@@ -31,8 +31,9 @@ def register(subparsers) -> None:
         "top-down map of the scene (bodies with their labels, the head, its direction and "
         "field of view) and write it as a PNG.")
     parser.add_argument("scenario", type=Path, help="scenario file (YAML)")
-    parser.add_argument("--time", type=float, default=0.0, metavar="SECONDS",
-                        help="moment to draw, s from the start (default 0)")
+    parser.add_argument("--time", type=float, default=None, metavar="SECONDS",
+                        help="moment to draw, s from the start (default: the first moment "
+                        "the ideal schedule faces an object, else 0)")
     parser.add_argument("--yaw", type=float, default=None, metavar="DEG",
                         help="head direction, world degrees counter-clockwise from +x "
                         "(+90 is left); default: towards the object the ideal schedule "
@@ -59,7 +60,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("command line", "--seed", f"must be >= 0, got {args.seed}")
     width, height = _parse_size(args.size)
     scenario = load_scenario(args.scenario)
-    frame_index = frame_at(scenario, args.time)
+    frame_index = first_target_frame(scenario) if args.time is None else frame_at(scenario, args.time)
     yaw_deg = args.yaw if args.yaw is not None else math.degrees(default_yaw(scenario, frame_index))
     png = render_png(scenario, frame_index=frame_index, yaw=math.radians(yaw_deg),
                      pitch=math.radians(args.pitch), size=(width, height),
@@ -84,6 +85,13 @@ def frame_at(scenario, time_s: float) -> int:
                          f"scenario ({scenario.n_frames} frames of {scenario.frame_s:g} s), "
                          f"got {time_s:g}")
     return min(int(math.floor(time_s / scenario.frame_s + 1e-9)), scenario.n_frames - 1)
+
+
+def first_target_frame(scenario) -> int:
+    """The first frame on which the ideal schedule faces an object (0 if it never does):
+    at frame 0 a scenario's head often faces an empty wall."""
+    targets = np.flatnonzero(np.asarray(scenario.ideal_focus) >= 0)
+    return int(targets[0]) if targets.size else 0
 
 
 def default_yaw(scenario, frame_index: int) -> float:

@@ -77,6 +77,15 @@ def test_the_fire_scenario_renders_at_twenty_seconds(tmp_path):
     assert read_png(out).shape[1] > 1000
 
 
+def test_by_default_the_picture_shows_the_first_object_the_ideal_schedule_faces(tmp_path,
+                                                                                capsys):
+    out = tmp_path / "first.png"
+    assert run(FIRE, "--size", "160x120", "--out", out) == 0
+    # the fire scenario's schedule faces o1 (at 50°) from frame 300, t = 6 s
+    assert "(t = 6.00 s, frame 300, head yaw 50.0°)" in capsys.readouterr().out
+    assert render.first_target_frame(load_scenario(FIRE)) == 300
+
+
 def test_frame_and_default_yaw_follow_the_scenario(tmp_path):
     scenario = load_scenario(write_scenario(tmp_path))
     assert render.frame_at(scenario, 0.0) == 0
