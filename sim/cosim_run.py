@@ -606,14 +606,14 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
                                      activity)
     frames = sum(r.yaw.size for r in results)
     wall = sum(r.wall_s for r in results)
+    error_rate = scenario.single_error_rate()
     metrics = {
         "dwmod_version": __version__,
         "scenario": scenario.name, "scenario_file": scenario.source, "runs": args.runs,
         "label_runs": len(activity) if twin else 0,
         "seed": args.seed, "camera_every": args.camera_every,
         # --error-rate, else the scenario's own (one ε, or "per label")
-        "error_rate": (scenario.single_error_rate()
-                       if scenario.single_error_rate() is not None else "per label"),
+        "error_rate": error_rate if error_rate is not None else "per label",
         "localiser": config.localiser,
         "workers": args.workers, "interrupted": interrupted, "partial_runs": partial,
         "variance": "population (ddof=0) over runs",
@@ -664,8 +664,13 @@ def format_table(metrics: dict, elapsed: float) -> str:
             else format(value, spec)
 
     label_runs = metrics.get("label_runs", metrics["runs"])
-    rate = metrics.get("error_rate")
-    rate = f", ε = {rate:g}" if isinstance(rate, float) else f", ε {rate}" if rate else ""
+    rate = metrics.get("error_rate")            # a float, "per label", or absent
+    if isinstance(rate, float):
+        rate = f", ε = {rate:g}"
+    elif rate:
+        rate = f", ε {rate}"
+    else:
+        rate = ""
     lines = [f"Scenario '{metrics['scenario']}', {metrics['runs']} run(s) per strategy"
              + (f" (label level: {label_runs})"
                 if metrics["label_level"] and label_runs != metrics["runs"] else "")

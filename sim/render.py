@@ -60,7 +60,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("command line", "--seed", f"must be >= 0, got {args.seed}")
     width, height = _parse_size(args.size)
     scenario = load_scenario(args.scenario)
-    frame_index = first_target_frame(scenario) if args.time is None else frame_at(scenario, args.time)
+    frame_index = (first_target_frame(scenario) if args.time is None
+                   else frame_at(scenario, args.time))
     yaw_deg = args.yaw if args.yaw is not None else math.degrees(default_yaw(scenario, frame_index))
     png = render_png(scenario, frame_index=frame_index, yaw=math.radians(yaw_deg),
                      pitch=math.radians(args.pitch), size=(width, height),
