@@ -73,7 +73,8 @@ def binary_weight(incongruent: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class StrategyInputs:
-    """What a strategy may look at, per run and object; every array ``(n_runs, n_objects)``.
+    """What a strategy may look at, per object and run; every array ``(n_objects, n_runs)``
+    (objects first, the layout :class:`dwmod.DynamicWeighting` computes in).
 
     Attributes
     ----------
@@ -92,13 +93,16 @@ class StrategyInputs:
 
 
 class Strategy(abc.ABC):
-    """Interface: ``weights(inputs) -> (n_runs, n_objects)`` weights in [-1, 1]."""
+    """Interface: ``weights(inputs)`` gives every object's weight in [-1, 1], in the
+    shape of the inputs' arrays. An instance can be given to
+    :class:`dwmod.DynamicWeighting`; a class added to :data:`STRATEGIES` under its
+    ``name`` can be named wherever a strategy is (``CosimConfig.strategy``)."""
 
     name = "strategy"
 
     @abc.abstractmethod
     def weights(self, inputs: StrategyInputs) -> np.ndarray:
-        """Weight of every object, shape ``(n_runs, n_objects)``, in [-1, 1]."""
+        """Weight of every object, the shape of ``inputs.n``, in [-1, 1]."""
 
 
 class DynamicStrategy(Strategy):

@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from dwmod import STRATEGIES, binary_weight, dynamic_weight, make_strategy
-from dwmod.weights import DynamicStrategy, StrategyInputs
+from dwmod.weights import DynamicStrategy, Strategy, StrategyInputs
 
 # 1 / (1 + 100 e^{-2n}) worked by hand for n = 1..5 (the authors' code lists
 # 0.069, 0.353, 0.801, 0.968, 0.9955).
@@ -77,3 +77,33 @@ def test_reflex_reacts_to_onsets_only():
     inputs = StrategyInputs(n=np.array([[7, 1]]), incongruent=np.array([[True, True]]),
                             onset=np.array([[False, True]]))
     np.testing.assert_array_equal(make_strategy("reflex").weights(inputs), [[-1.0, 1.0]])
+
+
+
+class SlowDynamic(Strategy):
+    """The README's example: Eq. (9) at half the pace."""
+
+    name = "slow"
+
+    def weights(self, inputs):
+        return dynamic_weight(inputs.n / 2.0, inputs.incongruent)
+
+
+def test_a_strategy_of_ones_own_runs_in_the_model():
+    """As the README's "Extending" says: an instance goes to DynamicWeighting."""
+    from dwmod import DynamicWeighting, Observations
+
+    labels = np.zeros((3, 3, 2), dtype=int)
+    labels[:, 0] = (1, 1)
+    labels[:, 1:] = (2, 2)                     # o2, o3 share a category: o1 is rare
+    obs = Observations(azimuth=np.array([[0.5, -0.5, 1.0]] * 3), labels=labels,
+                       present=np.ones((3, 3), bool), active=np.ones((3, 3), bool))
+    first = {}
+    for name, strategy in (("dynamic", "dynamic"), ("slow", SlowDynamic())):
+        model = DynamicWeighting([3, 3], n_objects=3, n_runs=3, strategy=strategy)
+        orders = [model.step(obs) for _ in range(12)]
+        first[name] = [bool(o.triggered[0]) for o in orders].index(True)
+        assert all(o.focus.tolist() == [0, 0, 0] for o in orders[first[name]:])
+    # the threshold crossed on the 5th incongruent frame, at half the pace on the 9th
+    # (Eq. 9 at n = 4.5: 0.988)
+    assert first == {"dynamic": 4, "slow": 8}

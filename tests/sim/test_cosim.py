@@ -258,6 +258,26 @@ def test_a_track_settled_in_front_hears_the_source_behind_at_its_mirror_image(sh
                                  np.array([True])).tolist() == [-1, 0]
 
 
+def test_a_strategy_added_to_the_registry_runs_in_the_closed_loop(short, monkeypatch):
+    """The README's "Extending": a class in dwmod.STRATEGIES can be named in CosimConfig."""
+    from dwmod import STRATEGIES, dynamic_weight
+    from dwmod.weights import Strategy
+
+    class SlowDynamic(Strategy):
+        name = "slow"
+
+        def weights(self, inputs):
+            return dynamic_weight(inputs.n / 2.0, inputs.incongruent)
+
+    monkeypatch.setitem(STRATEGIES, "slow", SlowDynamic)
+    sim = CoSimulation(short, CosimConfig(strategy="slow", camera_every=5),
+                       np.random.SeedSequence(0))
+    records = [sim.step() for _ in range(60)]
+    sim.close()
+    assert isinstance(sim.model.strategy, SlowDynamic)
+    assert any(r.triggered for r in records)       # the lone talker is turned to
+
+
 def test_the_neck_ignores_orders_within_its_deadband(short):
     from dataclasses import replace
 
