@@ -145,8 +145,10 @@ class ModelConfig:
             raise ValueError(
                 f"ModelConfig.window_frames must be an integer >= 1, got {self.window_frames!r}"
             )
-        if not (0.0 < float(self.threshold) < 1.0):
-            raise ValueError(f"ModelConfig.threshold must be in (0, 1), got {self.threshold!r}")
+        if isinstance(self.threshold, bool) or not isinstance(self.threshold, (int, float)) \
+                or not (0.0 < self.threshold < 1.0):
+            raise ValueError(f"ModelConfig.threshold must be a number in (0, 1), "
+                             f"got {self.threshold!r}")
         if not isinstance(self.alone_incongruent, bool):
             raise ValueError("ModelConfig.alone_incongruent must be true or false, "
                              f"got {self.alone_incongruent!r}")

@@ -130,7 +130,14 @@ class DynamicWeighting:
         self.n_objects = int(n_objects)
         self.n_runs = int(n_runs)
         self.n_environments = int(n_environments)
-        self.strategy = make_strategy(strategy) if isinstance(strategy, str) else strategy
+        if isinstance(strategy, str):
+            strategy = make_strategy(strategy)
+        elif not isinstance(strategy, Strategy):
+            what = (f"the class {strategy.__name__} (give an instance: {strategy.__name__}())"
+                    if isinstance(strategy, type) else repr(strategy))
+            raise TypeError(f"strategy must be a name of dwmod.STRATEGIES or a Strategy "
+                             f"instance, got {what}")
+        self.strategy = strategy
         self.config = config or ModelConfig()
         self.rest_azimuth = float(rest_azimuth)
         self._runs = np.arange(self.n_runs)
@@ -330,8 +337,16 @@ class DynamicWeighting:
         self._was_active = active
 
         eligible = self._member | onset
-        weights = self.strategy.weights(StrategyInputs(self._n, incongruent, onset))
-        weights = np.where(eligible, weights, -1.0)
+        # Strategies see the inputs batch-first, (n_runs, n_objects), as Observations are.
+        weights = np.asarray(self.strategy.weights(
+            StrategyInputs(self._n.T, incongruent.T, onset.T)))
+        if weights.shape != (self.n_runs, self.n_objects):
+            raise ValueError(f"{type(self.strategy).__name__}.weights must return shape "
+                             f"(n_runs, n_objects) = {(self.n_runs, self.n_objects)}, "
+                             f"got {weights.shape}")
+        if np.logical_or.reduce(np.abs(weights) > 1.0, axis=None):
+            raise ValueError(f"{type(self.strategy).__name__}.weights must be in [-1, 1]")
+        weights = np.where(eligible, weights.T, -1.0)
 
         # Algorithm 1: the object of maximal weight; Eq. (10): turn if w > threshold.
         candidates = np.where(present & eligible, weights, -np.inf)
@@ -371,6 +386,10 @@ class DynamicWeighting:
             if value.shape != (B, J):
                 raise ValueError(f"{name} must have shape {(B, J)}, got {value.shape}")
             arrays.append(value.T)
+        if not np.issubdtype(labels.dtype, np.integer):
+            raise ValueError(f"labels must be integers (label indices), got {labels.dtype}")
+        if obs.sensed is not None and np.shape(obs.sensed) != (B, J, M):
+            raise ValueError(f"sensed must have shape {(B, J, M)}, got {np.shape(obs.sensed)}")
         labels = labels.transpose(1, 2, 0)
         if np.minimum.reduce(labels, axis=None) < 0 \
                 or np.logical_or.reduce(labels >= self._sizes, axis=None):

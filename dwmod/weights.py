@@ -73,8 +73,8 @@ def binary_weight(incongruent: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class StrategyInputs:
-    """What a strategy may look at, per object and run; every array ``(n_objects, n_runs)``
-    (objects first, the layout :class:`dwmod.DynamicWeighting` computes in).
+    """What a strategy may look at, per run and object; every array ``(n_runs, n_objects)``,
+    as :class:`dwmod.Observations` are.
 
     Attributes
     ----------
@@ -102,7 +102,8 @@ class Strategy(abc.ABC):
 
     @abc.abstractmethod
     def weights(self, inputs: StrategyInputs) -> np.ndarray:
-        """Weight of every object, the shape of ``inputs.n``, in [-1, 1]."""
+        """Weight of every object, the shape of ``inputs.n``, ``(n_runs, n_objects)``, in
+        [-1, 1] (the model refuses any other shape or value)."""
 
 
 class DynamicStrategy(Strategy):

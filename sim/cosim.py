@@ -43,7 +43,7 @@ from robot.vision import VisionConfig, VisualLabelExpert
 from sim.binaural import BinauralConfig, BinauralRenderer
 from sim.gepe import wrap_angle
 from sim.scenario import Scenario
-from sim.sources import SOURCE_CLASSES, make_source
+from sim.sources import SOURCE_CLASSES, check_sampling_rate, make_source
 from sim.world import World
 
 #: Default source levels at 1 m, dB SPL: each sound class's typical level.
@@ -137,8 +137,20 @@ class CosimConfig:
         if self.strategy not in STRATEGIES:
             raise ValueError(f"CosimConfig.strategy must be one of {', '.join(STRATEGIES)}, "
                              f"got {self.strategy!r}")
-        if self.error_rate is not None and not (0.0 <= self.error_rate <= 1.0):
-            raise ValueError(f"CosimConfig.error_rate must be in [0, 1], got {self.error_rate!r}")
+        if not isinstance(self.model, ModelConfig):
+            raise TypeError(f"CosimConfig.model must be a dwmod.ModelConfig, "
+                             f"got {type(self.model).__name__}")
+        if self.error_rate is not None and (
+                isinstance(self.error_rate, bool) or not isinstance(self.error_rate, (int, float))
+                or not 0.0 <= self.error_rate <= 1.0):
+            raise ValueError(f"CosimConfig.error_rate must be a number in [0, 1] or None, "
+                             f"got {self.error_rate!r}")
+        check_sampling_rate(self.fs, "CosimConfig.fs")
+        for name in ("snr_db", "snr_reference_db_spl"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) \
+                    or not math.isfinite(value):
+                raise ValueError(f"CosimConfig.{name} must be a finite number, got {value!r}")
         if self.camera_every is not None and (
                 isinstance(self.camera_every, bool) or not isinstance(self.camera_every, int)
                 or self.camera_every < 1):
@@ -174,7 +186,9 @@ class FrameRecord:
     triggered : bool
     tracks : tuple
         ``(track id, world azimuth rad, active, audio label, visual label, weight,
-        object id)`` per confirmed track.
+        object id)`` per confirmed track; the labels are indices into the scenario's
+        label sets (0 is ∅), the weight NaN for a track that holds no object, the object
+        id the scenario's (0 for none; ground truth).
     true_azimuth : np.ndarray
         World azimuth of every scenario object from the head, rad, NaN when absent,
         ``(n_objects,)``.
@@ -377,11 +391,19 @@ class CoSimulation:
     scenario : Scenario
         With physical fields, or label-level (default bodies are used).
     config : CosimConfig
-    seed : np.random.SeedSequence
-        The run's seed; every stream of the run is spawned from it.
+    seed : np.random.SeedSequence or int
+        The run's seed; every stream of the run is spawned from it (an integer ``s`` is
+        ``SeedSequence(s)``; ``dwmod cosim`` gives run ``r`` the ``r``-th child of its
+        ``--seed``).
     """
 
-    def __init__(self, scenario: Scenario, config: CosimConfig, seed: np.random.SeedSequence):
+    def __init__(self, scenario: Scenario, config: CosimConfig,
+                 seed: np.random.SeedSequence | int):
+        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+            seed = np.random.SeedSequence(int(seed))
+        if not isinstance(seed, np.random.SeedSequence):
+            raise TypeError(f"seed must be a numpy.random.SeedSequence or an integer, "
+                             f"got {type(seed).__name__}")
         if config.error_rate is not None:
             scenario = scenario.with_error_rate(config.error_rate)
         self.scenario = scenario
@@ -435,8 +457,17 @@ class CoSimulation:
         self.world.close()
 
     def step(self) -> FrameRecord:
-        """One 20 ms frame of the closed loop (see the module docstring)."""
+        """One 20 ms frame of the closed loop (see the module docstring).
+
+        Raises
+        ------
+        RuntimeError
+            Past the scenario's last frame.
+        """
         cfg, n = self.config, self.frame
+        if n >= self.scenario.n_frames:
+            raise RuntimeError(f"the scenario has {self.scenario.n_frames} frames; "
+                               f"frame {n} is past its end")
         # 1. world: physics substeps; bodies move, appear, disappear.
         self.world.step_frame()
         truth = self.world.ground_truth()

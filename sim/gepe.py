@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dwmod import DynamicWeighting, ModelConfig, Observations
+from dwmod.weights import Strategy
 from sim.scenario import Scenario
 
 
@@ -234,8 +235,9 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
     Parameters
     ----------
     scenario : Scenario
-    strategies : str or sequence of str
-        Names from :data:`dwmod.STRATEGIES`.
+    strategies : str, Strategy, or a sequence of them
+        Names from :data:`dwmod.STRATEGIES`, or :class:`dwmod.weights.Strategy` instances
+        (the results are keyed by their ``name``).
     seeds : sequence of np.random.SeedSequence
         One per run (see :func:`run_seeds`).
     config : ModelConfig, optional
@@ -256,7 +258,11 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
     dict
         :class:`LabelRun` per strategy name.
     """
-    names = [strategies] if isinstance(strategies, str) else list(strategies)
+    one = isinstance(strategies, (str, Strategy))
+    chosen = [strategies] if one else list(strategies)
+    names = [s if isinstance(s, str) else s.name for s in chosen]
+    if len(set(names)) < len(names):
+        raise ValueError(f"strategies must have different names, got {names}")
     seeds = list(seeds)
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1:
         raise ValueError(f"batch_size must be an integer >= 1, got {batch_size!r}")
@@ -276,8 +282,8 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
                     else np.moveaxis(sound_activity[rows], 0, -1))
         generator = LabelGenerator(scenario, batch, corrupt_empty=corrupt_empty,
                                    sound_activity=activity)
-        for name in names:
-            model = DynamicWeighting(label_counts, scenario.n_objects, len(batch), name,
+        for name, strategy in zip(names, chosen):
+            model = DynamicWeighting(label_counts, scenario.n_objects, len(batch), strategy,
                                      config, rest_azimuth=scenario.rest_azimuth)
             head = HeadKinematics(scenario.rest_azimuth, scenario.max_speed,
                                   scenario.frame_s, len(batch), yaw_range)

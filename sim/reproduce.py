@@ -166,7 +166,7 @@ def run(args) -> int:
 
     error_rate = scenario.single_error_rate()
     if error_rate is None:
-        error_rate = "per object"
+        error_rate = "per object or label"
     results = {
         "dwmod_version": __version__,
         "scenario": scenario.name,
@@ -185,7 +185,7 @@ def run(args) -> int:
         results["sweep"] = {"error_rates": sweep_rates.tolist(), "strategies": sweep}
 
     rate_text = (f"ε = {error_rate:g}" if isinstance(error_rate, float)
-                 else "error rates per object")
+                 else "error rates per object or label")
     moves = {name: count_moves(run.focus) for name, run in runs.items()}
     csv_text = io.StringIO()
     writer = csv.writer(csv_text, lineterminator="\n")

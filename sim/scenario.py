@@ -300,6 +300,14 @@ _OBJECT_FIELDS = {"id", "name", "azimuth_deg", "present", "labels", "no_label",
                   "error_rates", "body"}
 
 
+def bundled_scenario_names() -> list[str]:
+    """Names of the scenarios shipped with the package."""
+    from importlib.resources import files
+
+    return sorted(p.name[:-5] for p in files("sim").joinpath("scenarios").iterdir()
+                  if p.name.endswith(".yaml"))
+
+
 def bundled_scenario_path(name: str) -> Path:
     """Path of a scenario shipped with the package (``data/scenarios/NAME.yaml``).
 
@@ -343,7 +351,8 @@ _UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG,
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file.
+    """Read and validate a scenario file. A bare name that is no file (``"fire"``) is the
+    bundled scenario of that name (:func:`bundled_scenario_names`).
 
     Raises
     ------
@@ -352,11 +361,17 @@ def load_scenario(path: str | Path) -> Scenario:
         type or out of range. The message names the file and the field.
     """
     path = Path(path)
+    if not path.exists() and path.name == str(path) and not path.suffix:
+        try:
+            path = bundled_scenario_path(path.name)       # a bundled scenario, by name
+        except InputError:
+            pass
     source = str(path)
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise InputError(source, "(file)", "no such file") from None
+        raise InputError(source, "(file)", "no such file (the bundled scenarios can be "
+                         f"named: {', '.join(bundled_scenario_names())})") from None
     except (OSError, UnicodeDecodeError) as error:
         raise InputError(source, "(file)", f"cannot be read: {error}") from None
     try:
@@ -367,7 +382,9 @@ def load_scenario(path: str | Path) -> Scenario:
     except yaml.YAMLError as error:
         mark = getattr(error, "problem_mark", None)
         at = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
-        raise InputError(source, "(file)", f"is not valid YAML{at}") from None
+        problem = getattr(error, "problem", None)
+        raise InputError(source, "(file)",
+                         f"is not valid YAML{at}" + (f": {problem}" if problem else "")) from None
     return parse_scenario(raw, source)
 
 

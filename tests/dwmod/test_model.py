@@ -1,14 +1,16 @@
 """The model: Eq. (4)-(8) and (10), Algorithm 1, the options, the batch axis."""
 
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from dwmod import (CategorySpace, DynamicWeighting, ModelConfig, Observations,
+from dwmod import (STRATEGIES, CategorySpace, DynamicWeighting, ModelConfig, Observations,
                    category_frequencies)
+from dwmod.weights import Strategy
 
 # The paper's label sets (Eq. 12), ∅ first: A = {∅, talking, crackling, yelling},
 # V = {∅, person, fire}.
@@ -306,10 +308,35 @@ def test_bad_inputs_are_rejected_with_the_field_named():
         model.step(obs([(TALK, 5), (TALK, 0)]))
     with pytest.raises(ValueError, match="ModelConfig.idle must be one of"):
         ModelConfig(idle="sleep")
-    with pytest.raises(ValueError, match="ModelConfig.threshold must be in"):
-        ModelConfig(threshold=1.5)
+    for threshold in (1.5, "0.9"):
+        with pytest.raises(ValueError, match=r"ModelConfig.threshold must be a number in \(0, 1\)"):
+            ModelConfig(threshold=threshold)
     with pytest.raises(ValueError, match="n_runs must be an integer >= 1"):
         DynamicWeighting(LABELS, 2, n_runs=0)
+    with pytest.raises(ValueError, match="labels must be integers"):
+        model.step(replace(obs([(TALK, 0), (TALK, 0)]),
+                           labels=np.full((1, 2, 2), 1.5)))
+    with pytest.raises(ValueError, match=r"sensed must have shape \(1, 2, 2\)"):
+        model.step(replace(obs([(TALK, 0), (TALK, 0)]), sensed=np.ones((1, 2), bool)))
+    with pytest.raises(TypeError, match=r"the class BinaryStrategy \(give an instance"):
+        DynamicWeighting(LABELS, 2, strategy=STRATEGIES["binary"])
+
+
+def test_a_strategy_that_breaks_the_interface_is_named():
+    class Transposed(Strategy):
+        def weights(self, inputs):
+            return np.zeros(inputs.n.shape[::-1])
+
+    class TooLarge(Strategy):
+        def weights(self, inputs):
+            return np.full(inputs.n.shape, 5.0)
+
+    frame = obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)])
+    with pytest.raises(ValueError, match=r"Transposed.weights must return shape "
+                                         r"\(n_runs, n_objects\) = \(1, 3\), got \(3, 1\)"):
+        DynamicWeighting(LABELS, 3, strategy=Transposed()).step(frame)
+    with pytest.raises(ValueError, match=r"TooLarge.weights must be in \[-1, 1\]"):
+        DynamicWeighting(LABELS, 3, strategy=TooLarge()).step(frame)
 
 
 def test_retired_slots_are_free_and_their_objects_still_counted():

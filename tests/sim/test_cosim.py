@@ -4,6 +4,7 @@ import copy
 import csv
 import json
 import math
+import re
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -276,6 +277,29 @@ def test_a_strategy_added_to_the_registry_runs_in_the_closed_loop(short, monkeyp
     sim.close()
     assert isinstance(sim.model.strategy, SlowDynamic)
     assert any(r.triggered for r in records)       # the lone talker is turned to
+
+
+@pytest.mark.parametrize("field, value, error, message", [
+    ("error_rate", "0.3", ValueError, "error_rate must be a number in [0, 1] or None"),
+    ("fs", 4000.0, ValueError, "CosimConfig.fs must be at least 8000 Hz"),
+    ("snr_db", "x", ValueError, "snr_db must be a finite number"),
+    ("model", {"idle": "rest"}, TypeError, "model must be a dwmod.ModelConfig, got dict"),
+])
+def test_a_bad_config_is_refused_when_made(field, value, error, message):
+    with pytest.raises(error, match=re.escape(message)):
+        CosimConfig(**{field: value})
+
+
+def test_a_run_takes_an_integer_seed_and_stops_at_the_scenarios_end(short):
+    one = CoSimulation(short, CosimConfig(camera_every=5), 3)
+    other = CoSimulation(short, CosimConfig(camera_every=5), np.random.SeedSequence(3))
+    for _ in range(short.n_frames):
+        a, b = one.step(), other.step()
+    assert a.head_yaw == b.head_yaw and repr(a.tracks) == repr(b.tracks)   # NaN weights
+    with pytest.raises(RuntimeError, match="the scenario has 120 frames; frame 120 is past"):
+        one.step()
+    one.close()
+    other.close()
 
 
 def test_the_neck_ignores_orders_within_its_deadband(short):

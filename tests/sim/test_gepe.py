@@ -81,6 +81,19 @@ def test_results_do_not_depend_on_the_batch_size(fire):
             np.testing.assert_array_equal(other[name].yaw, reference[name].yaw)
 
 
+def test_a_strategy_instance_runs_by_its_name(fire):
+    from dwmod.weights import DynamicStrategy
+
+    seeds = run_seeds(5, 4)
+    scenario = fire.with_error_rate(0.4)
+    by_name = simulate(scenario, "dynamic", seeds)
+    by_instance = simulate(scenario, DynamicStrategy(), seeds)
+    assert list(by_instance) == ["dynamic"]
+    np.testing.assert_array_equal(by_instance["dynamic"].focus, by_name["dynamic"].focus)
+    with pytest.raises(ValueError, match="strategies must have different names"):
+        simulate(scenario, ["dynamic", DynamicStrategy()], seeds)
+
+
 def test_same_seed_same_runs_and_other_seed_other_runs(fire):
     scenario = fire.with_error_rate(0.4)
     a = simulate(scenario, "binary", run_seeds(3, 4))["binary"]

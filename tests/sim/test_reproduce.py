@@ -126,6 +126,19 @@ def test_not_yaml_and_missing_file(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_bundled_scenario_by_name_and_what_yaml_says_is_wrong(tmp_path, capsys):
+    assert reproduce(tmp_path, "--scenario", "fire", "--runs", "2") == 0
+    assert capsys.readouterr().out.startswith("Scenario 'fire', 2 runs")
+    assert reproduce(tmp_path, "--scenario", "kitchen", out="o2") == 2
+    assert ("kitchen: (file): no such file (the bundled scenarios can be named: fire)"
+            in capsys.readouterr().err)
+    path = tmp_path / "tab.yaml"
+    path.write_text("name: x\n\tn_frames: 3\n")
+    assert reproduce(tmp_path, "--scenario", str(path), out="o3") == 2
+    assert (f"{path}: (file): is not valid YAML at line 2, column 1: found character '\\t' "
+            "that cannot start any token") in capsys.readouterr().err
+
+
 def test_a_key_given_twice_is_refused_with_both_lines(tmp_path, capsys):
     text = FIRE.read_text()
     assert "\nn_frames: 2000" in text
