@@ -283,7 +283,7 @@ def _draw_list(axes, world, truth) -> None:
     axes.set_axis_off()
     axes.set_xlim(0, 1)
     axes.set_ylim(0, 1)
-    axes.set_title("objects (true labels now)", fontsize=10, color=_INK)
+    axes.set_title("objects (true labels now;\ndistances from the head)", fontsize=10, color=_INK)
     labels = world.labels()
     step = min(0.2, 0.96 / max(len(world.bodies), 1))
     for k, (o, body) in enumerate(zip(world.scenario.objects, world.bodies)):
@@ -296,6 +296,8 @@ def _draw_list(axes, world, truth) -> None:
                   va="top")
         if here:
             words = " · ".join(v for v in labels[int(o.id)].values() if v != "none")
+            # the source point (a person's head centre) from the head centre, in 3-D (a
+            # scenario's distance_m is on the floor, from the robot's axis)
             where = (f"{math.degrees(truth.azimuth_world[k]):.0f}°, "
                      f"{truth.distance[k]:.1f} m" + (", in view" if truth.in_view[k] else ""))
         else:
