@@ -424,7 +424,7 @@ def parse_scenario(raw: Any, source: str = "<scenario>") -> Scenario:
         seen_ids[spec.id] = k
         objects.append(spec)
 
-    ideal = _parse_ideal(r, raw.get("ideal"), n_frames, seen_ids)
+    ideal = _parse_ideal(r, raw.get("ideal"), n_frames, seen_ids, objects)
     world, objects = scene.complete_scene(r, raw.get("world"), world, objects, modalities,
                                           n_frames, frame_s)
     return Scenario(name=name, description=description, source=source, frame_s=frame_s,
@@ -551,10 +551,12 @@ def _parse_object(r: _Reader, raw: Any, where: str, n_frames: int, modalities,
                       labels=tuple(tracks), error_rates=rates, body=body)
 
 
-def _parse_ideal(r: _Reader, raw: Any, n_frames: int, ids: dict[int, int]) -> np.ndarray:
+def _parse_ideal(r: _Reader, raw: Any, n_frames: int, ids: dict[int, int],
+                 objects) -> np.ndarray:
     """The ideal schedule ``[[start, end, target], ...]``, target an object id or ``rest``.
 
-    Frames not covered face the rest position.
+    Frames not covered face the rest position. A target must be present for the whole of
+    its interval (the robot cannot be asked to face an object that is not there).
     """
     focus = np.full(n_frames, -1, dtype=np.int64)
     if raw is None:
@@ -571,6 +573,11 @@ def _parse_ideal(r: _Reader, raw: Any, n_frames: int, ids: dict[int, int]) -> np
         else:
             r.fail(f"{here}[2] (target)", f"must be an object id ({', '.join(map(str, ids))}) "
                    f"or {REST!r}, got {target!r}")
+        if index >= 0:
+            first, last = objects[index].present
+            if start < first or end > last:
+                r.fail(here, f"faces object {target} over [{start}, {end}), but it is present "
+                       f"over [{first}, {last}) only")
         clash = owner[start:end]
         if (clash >= 0).any():
             r.fail(here, f"overlaps ideal[{int(clash[clash >= 0][0])}]")

@@ -481,6 +481,9 @@ def _motion(reader, raw: Any, where: str, start: tuple[float, float], present: t
                           high=20.0)
     start_frame = reader.integer(raw.get("start_frame", present[0]), f"{where}.start_frame",
                                  low=0)
+    if start_frame >= present[1]:
+        reader.fail(f"{where}.start_frame", f"the walk would start at frame {start_frame}, "
+                    f"after the object has left (present until frame {present[1]})")
     items = reader.sequence(raw["waypoints"], f"{where}.waypoints")
     if not items:
         reader.fail(f"{where}.waypoints", "must list at least one waypoint")

@@ -98,6 +98,10 @@ def wrong_type(raw):
     raw["n_frames"] = "two thousand"
 
 
+def ideal_before_the_fire(raw):
+    raw["ideal"][1][0] = 800          # the fire ignites at 900
+
+
 @pytest.mark.parametrize("change, field, problem", [
     (set_label, "objects[0].labels.audio[0][2] (label)", "unknown label 'singing'"),
     (negative_interval, "objects[1].present[0] (start frame)", "must be >= 0, got -5"),
@@ -105,6 +109,8 @@ def wrong_type(raw):
     (bad_rate, "error_rates.audio", "must be in [0, 1], got 1.4"),
     (missing_field, "objects[3].azimuth_deg", "missing required field"),
     (wrong_type, "n_frames", "must be an integer, got 'two thousand'"),
+    (ideal_before_the_fire, "ideal[1]",
+     "faces object 3 over [800, 1500), but it is present over [900, 2000) only"),
 ])
 def test_bad_scenario_one_clear_message_exit_2_nothing_written(tmp_path, capsys, change, field, problem):
     path = write_variant(tmp_path, change)

@@ -169,6 +169,8 @@ def test_waypoints_with_zero_speed_are_refused():
     (lambda d: d["objects"][0]["body"].update(height_m=-1), "objects[0].body.height_m"),
     (lambda d: d["objects"][0]["body"].update(colour=[1, 0, 0]), "objects[0].body.colour"),
     (lambda d: d["objects"][3]["body"].update(x_m=7.0), "objects[3].body.x_m"),
+    (lambda d: d["objects"][3]["body"]["motion"].update(start_frame=400),
+     "objects[3].body.motion.start_frame"),
     (lambda d: d.update(world={"physics_substeps": 0}), "world.physics_substeps"),
     (lambda d: d.update(world={"camera": {"horizontal_fov_deg": 180}}),
      "world.camera.horizontal_fov_deg"),
