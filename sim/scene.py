@@ -31,8 +31,8 @@ File format (lengths in metres, angles in degrees, colours as ``[r, g, b]`` in [
         body:                    # all optional
           kind: person           # person | fire | prop; default from the visual labels
           distance_m: 2.0        # at the object's azimuth_deg, from the robot; or
-          # x_m: 1.0             # x_m and y_m together: a world position instead
-          # y_m: -1.7
+          # x_m: 1.0             # x_m and y_m together: a world position instead,
+          # y_m: -1.7            # within 5° of azimuth_deg
           height_m: 1.75         # person 1.75, fire 0.8, prop 0.75
           radius_m: 0.25         # footprint: person 0.25, fire 0.3, prop 0.25
           appearance:
@@ -44,9 +44,9 @@ File format (lengths in metres, angles in degrees, colours as ``[r, g, b]`` in [
           motion:
             speed_m_s: 1.2       # > 0
             start_frame: 1200    # default: the object's first present frame
-            waypoints:           # visited in order from the body's position
-              - {azimuth_deg: -30, distance_m: 3.0}
-              - {x_m: 1.5, y_m: 0.5}
+            waypoints:           # visited in order from the body's position; the last
+              - {x_m: 1.5, y_m: 0.5}   # within 5° of the object's azimuth_deg, which the
+              - {azimuth_deg: -60, distance_m: 1.5}   # label level uses
 
 Defaults for an object without ``body:``: a person when its visual labels (the labels of
 a modality with ``needs_view: true``) include ``person``, a fire when they include
@@ -428,7 +428,32 @@ def complete_scene(reader, world_raw: dict | None, world: WorldSpec, objects: Se
         if not explicit[k]:
             _check_clear_of_robot(reader, o.body, [f"objects[{k}] (default body)"], world)
     _check_overlaps(reader, completed, explicit, n_frames, frame_s)
+    _check_azimuths(reader, completed, explicit, world)
     return world, completed
+
+
+#: How far, degrees, a body placed by x_m / y_m (or the end of its walk) may stand from the
+#: object's azimuth_deg, which the label level uses.
+AZIMUTH_TOLERANCE_DEG = 5.0
+
+
+def _check_azimuths(reader, objects, explicit, world: WorldSpec) -> None:
+    """A body stands, or ends its walk, at its object's ``azimuth_deg``: the label level
+    and the ideal schedule know the object by that azimuth only."""
+    x0, y0 = world.robot_position
+    for k, o in enumerate(objects):
+        if not explicit[k]:
+            continue
+        motion = o.body.motion
+        x, y = motion.waypoints[-1] if motion is not None else o.body.position
+        azimuth = math.degrees(math.atan2(y - y0, x - x0))
+        gap = abs((azimuth - math.degrees(o.azimuth) + 180.0) % 360.0 - 180.0)
+        if gap > AZIMUTH_TOLERANCE_DEG:
+            where = "ends its walk" if motion is not None else "stands"
+            reader.fail(f"objects[{k}].body",
+                        f"{where} at azimuth {azimuth:.1f}° from the robot, but the object's "
+                        f"azimuth_deg is {math.degrees(o.azimuth):.1f}° (the label level "
+                        f"puts it there); they may differ by {AZIMUTH_TOLERANCE_DEG:g}° at most")
 
 
 def resolve_scene(scenario) -> tuple[WorldSpec, tuple[BodySpec, ...]]:

@@ -135,8 +135,22 @@ def test_bodies_that_meet_only_while_one_is_absent_do_not_overlap():
     d = scenario_dict()
     d["objects"][0]["present"] = [0, 50]  # o1 leaves before the fire appears at its place
     d["objects"][0]["labels"] = {"visual": [[0, 50, "person"]]}
+    d["objects"][2]["azimuth_deg"] = 30   # where its body is put
     d["objects"][2]["body"] = {"kind": "fire", "x_m": 1.732, "y_m": 1.0}
     assert parse(d).objects[2].body.position == (1.732, 1.0)
+
+
+def test_a_body_away_from_its_objects_azimuth_is_refused():
+    """The label level and the ideal schedule know an object by its azimuth_deg only."""
+    def elsewhere(d):
+        d["objects"][2]["body"] = {"kind": "fire", "x_m": 2.349, "y_m": 0.855}  # 20°, not 0°
+    error = bad(elsewhere, "objects[2].body", "stands at azimuth 20.0°")
+    assert "azimuth_deg is 0.0°" in error.problem
+
+    def walk_elsewhere(d):
+        d["objects"][3]["body"]["motion"]["waypoints"][-1] = {"azimuth_deg": -60,
+                                                              "distance_m": 2.0}
+    bad(walk_elsewhere, "objects[3].body", "ends its walk at azimuth -60.0°")
 
 
 def test_a_walk_into_another_body_is_refused_at_the_frame_it_happens():
