@@ -258,8 +258,7 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
     dict
         :class:`LabelRun` per strategy name.
     """
-    one = isinstance(strategies, (str, Strategy))
-    chosen = [strategies] if one else list(strategies)
+    chosen = [strategies] if isinstance(strategies, (str, Strategy)) else list(strategies)
     names = [s if isinstance(s, str) else s.name for s in chosen]
     if len(set(names)) < len(names):
         raise ValueError(f"strategies must have different names, got {names}")

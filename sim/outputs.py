@@ -138,7 +138,7 @@ class OutputDir:
             final.parent.mkdir(parents=True, exist_ok=True)
             os.replace(staged, final)
             moved.append(final)
-        for name in set(self._products) - {str(p.relative_to(self.directory)) for p in moved}:
+        for name in set(self._products) - set(names):
             (self.directory / name).unlink(missing_ok=True)
         shutil.rmtree(self._staging, ignore_errors=True)
         self._staging = None

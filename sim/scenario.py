@@ -375,7 +375,7 @@ def load_scenario(path: str | Path) -> Scenario:
     except (OSError, UnicodeDecodeError) as error:
         raise InputError(source, "(file)", f"cannot be read: {error}") from None
     try:
-        raw = yaml.load(text, Loader=_UniqueKeyLoader)
+        raw = yaml.load(text, Loader=_UniqueKeyLoader)   # a yaml.SafeLoader: no objects
     except _DuplicateKey as error:
         raise InputError(source, str(error.key),
                          f"given twice, at lines {error.first_line} and {error.line}") from None

@@ -64,6 +64,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from robot.binaural_model import wrap_angle_float
 from robot.geometry import FOOTPRINT_RADIUS_M
 
 BODY_KINDS = ("person", "fire", "prop")
@@ -446,14 +447,14 @@ def _check_azimuths(reader, objects, explicit, world: WorldSpec) -> None:
             continue
         motion = o.body.motion
         x, y = motion.waypoints[-1] if motion is not None else o.body.position
-        azimuth = math.degrees(math.atan2(y - y0, x - x0))
-        gap = abs((azimuth - math.degrees(o.azimuth) + 180.0) % 360.0 - 180.0)
-        if gap > AZIMUTH_TOLERANCE_DEG:
+        azimuth = math.atan2(y - y0, x - x0)
+        if abs(wrap_angle_float(azimuth - o.azimuth)) > math.radians(AZIMUTH_TOLERANCE_DEG):
             where = "ends its walk" if motion is not None else "stands"
             reader.fail(f"objects[{k}].body",
-                        f"{where} at azimuth {azimuth:.1f}° from the robot, but the object's "
-                        f"azimuth_deg is {math.degrees(o.azimuth):.1f}° (the label level "
-                        f"puts it there); they may differ by {AZIMUTH_TOLERANCE_DEG:g}° at most")
+                        f"{where} at azimuth {math.degrees(azimuth):.1f}° from the robot, but "
+                        f"the object's azimuth_deg is {math.degrees(o.azimuth):.1f}° (the label "
+                        f"level puts it there); they may differ by {AZIMUTH_TOLERANCE_DEG:g}° "
+                        "at most")
 
 
 def resolve_scene(scenario) -> tuple[WorldSpec, tuple[BodySpec, ...]]:
