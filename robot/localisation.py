@@ -482,7 +482,7 @@ class CueEstimator:
         Raises
         ------
         ValueError
-            On a wrong shape or NaN or infinite samples.
+            On a wrong shape, NaN or infinite samples, or samples whose squares overflow.
         """
         cfg = self.config
         x = np.asarray(ear_signals, dtype=float)
@@ -490,8 +490,11 @@ class CueEstimator:
             raise ValueError(f"ear_signals must have shape (2, n) with n >= 32, got {x.shape}")
         # mean square (as np.mean sums); finite unless a sample is not (or squares overflow)
         power = float(np.add.reduce(x * x, axis=None)) / x.size
-        if not math.isfinite(power) and not np.isfinite(x).all():
-            raise ValueError("ear_signals contains NaN or infinite samples")
+        if not math.isfinite(power):
+            if not np.isfinite(x).all():
+                raise ValueError("ear_signals contains NaN or infinite samples")
+            raise ValueError("ear_signals are too large to be pressures in pascals (their "
+                             "squares overflow)")
         n_fft, band, steering, window, ild_bands, tables = self._plan(x.shape[1])
         level = 10.0 * math.log10(power / _P_REF_PA**2) if power > 0.0 else -math.inf
         empty = np.zeros(0)
@@ -502,7 +505,10 @@ class CueEstimator:
         spectra = np.fft.rfft(x * window, n_fft, axis=-1)
         cross = spectra[0, band] * np.conj(spectra[1, band])
         magnitude = np.abs(cross)
-        tiny = 1e-30 * (np.maximum.reduce(magnitude) + 1e-300)
+        # a floor for the bins that are (nearly) zero; positive even when every bin is, as
+        # when one ear's frame is all zeros (a drop-out): G is then 0, not 0/0, and the
+        # correlation averaged over frames is not lost to NaN
+        tiny = 1e-30 * np.maximum.reduce(magnitude) + 1e-300
         # G = X_L X_R^* / |X_L X_R^*|
         whitened = cross / np.maximum(magnitude, tiny)
         correlation = (whitened @ steering).real

@@ -233,6 +233,36 @@ def test_digital_silence_gives_no_tracks_and_no_warnings():
             assert frame.tracks == () and frame.estimate.lateral.size == 0
 
 
+def test_an_ear_that_drops_out_for_a_frame_does_not_deafen_the_expert():
+    # one frame of one ear all zeros (a microphone drop-out): its whitened cross-spectrum
+    # was 0/0, and the NaN stayed in the correlation averaged over frames for good
+    rng = np.random.default_rng(1)
+    config = BinauralConfig(snr_db=20.0, snr_reference_db_spl=70.0 - 20 * math.log10(1.5))
+    renderer = BinauralRenderer(1, config, rng.spawn(1)[0])
+    source = make_source("noise", FS, 70.0, rng.spawn(1)[0])
+    expert = LocalisationExpert()
+    position = 1.5 * np.array([[math.cos(math.radians(40.0)), math.sin(math.radians(40.0)), 0.0]])
+    mics, rotation = yaw_head_pose(0.0)
+    frames = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for k in range(40):
+            ears = renderer.render_frame(source.next_frame(N)[None], position, mics, rotation)
+            if k == 20:
+                ears[1] = 0.0
+            frames.append(expert.process(ears, 0.0))
+    after = [f.estimate.lateral for f in frames[25:]]
+    assert all(lateral.size == 1 and abs(math.degrees(lateral[0]) - 40.0) < 2.0
+               for lateral in after)
+    assert len(frames[-1].tracks) == 1 and frames[-1].tracks[0].active
+
+
+@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning")
+def test_pressures_whose_squares_overflow_are_refused():
+    with pytest.raises(ValueError, match="too large"):
+        LocalisationExpert().process(np.full((2, N), 1e200), 0.0)
+
+
 def test_same_input_same_output():
     a = run([20, -60], frames=15)
     b = run([20, -60], frames=15)
