@@ -789,7 +789,9 @@ class AzimuthTracker:
     at head yaw ``psi`` gives the candidates ``psi + r`` (front) and ``psi + pi - r``
     (back), ``r = asin(sin(theta) / cos(e))`` on the cone of confusion of the track's
     elevation ``e`` (``r = theta`` in the ears' plane); each hypothesis is updated with the
-    candidate nearer to its prediction, the innovation wrapped to ``[-pi, pi)``. The
+    candidate nearer to its prediction, the innovation wrapped to ``[-pi, pi)``, unless
+    the two are in about one place, as on the interaural axis, and nearer to the same
+    one: they then take one candidate each (:meth:`_paired_innovations`). The
     measurement variance follows from the ITD noise through the slope of Woodworth's
     formula, ``sigma_theta = sigma_ITD / ((a/c)(1 + cos theta))``, carried through ``r``.
     ``cos(e)`` is fitted per track by weighted least squares from the turns
@@ -1002,6 +1004,42 @@ class AzimuthTracker:
                     hypothesis.kf.x.item(0) + (shift if front else -shift))
         track.cone = cone
 
+    @staticmethod
+    def _paired_innovations(track: _TrackState, candidates: tuple[float, float],
+                            variance: float) -> tuple[float, float]:
+        """The wrapped innovations of a track's two hypotheses (the reported side, the
+        other side), each with one of the measurement's two candidates (front, back).
+
+        Each hypothesis takes the candidate nearer to it, except when the two hypotheses
+        are within two standard deviations of each other (their azimuth variances
+        summed) and nearer to the same candidate: then they take one candidate each, in
+        the pairing of the smaller sum of normalised squared innovations. A track born
+        on or near the interaural axis has its two candidates, and so its two
+        hypotheses, in about one place; were both to follow the nearer candidate as the
+        head turns, they would stay one, and the turn could never tell the sides apart.
+        Hypotheses apart keep the nearer candidate each: a stray measurement nearer to
+        both (clutter, another source) does not count against the other side.
+        """
+        wrap = bm.wrap_angle_float
+        (a, b), (front, back) = track.hypotheses, candidates
+        a_azimuth, b_azimuth = a.kf.x.item(0), b.kf.x.item(0)
+        a_front, a_back = wrap(front - a_azimuth), wrap(back - a_azimuth)
+        b_front, b_back = wrap(front - b_azimuth), wrap(back - b_azimuth)
+        a_takes_front, b_takes_front = abs(a_front) <= abs(a_back), abs(b_front) <= abs(b_back)
+        nearer = ((a_front if a_takes_front else a_back), (b_front if b_takes_front else b_back))
+        if a_takes_front != b_takes_front:
+            return nearer
+        a_p, b_p = a.kf.P.item(0), b.kf.P.item(0)
+        gap = wrap(a_azimuth - b_azimuth)
+        if gap * gap >= 4.0 * (a_p + b_p):
+            return nearer
+        a_s, b_s = a_p + variance, b_p + variance
+        straight = a_front * a_front / a_s + b_back * b_back / b_s
+        crossed = a_back * a_back / a_s + b_front * b_front / b_s
+        if straight < crossed or (straight == crossed and a_takes_front):
+            return a_front, b_back
+        return a_back, b_front
+
     def _associate(self, per_track, n_meas: int) -> list[tuple[int, int]]:
         """Global-nearest-neighbour assignment of the ``n_meas`` measurements to tracks,
         each track scored on its own candidates (``per_track``, from :meth:`_candidates`)."""
@@ -1028,10 +1066,10 @@ class AzimuthTracker:
         """Update a track with one measurement; returns the probability that it is the
         reported side's source (its data-association weight)."""
         reported = 1.0
-        for h, hypothesis in enumerate(track.hypotheses):
+        for h, (hypothesis, innovation) in enumerate(
+                zip(track.hypotheses, self._paired_innovations(track, candidates, variance))):
             kf = hypothesis.kf
             azimuth, p00 = kf.x.item(0), kf.P.item(0)
-            innovation = self._innovation(azimuth, candidates)
             S = p00 + variance
             score, weight = self._score(innovation, S)
             if h == 0:

@@ -93,6 +93,15 @@ def test_a_head_turn_resolves_front_and_back(azimuth_deg):
     assert abs(bm.wrap_angle(np.deg2rad(turned[0].azimuth_world_deg - azimuth_deg))) < np.deg2rad(2.0)
 
 
+@pytest.mark.parametrize("azimuth_deg", [90, -90, 88])
+def test_a_source_on_the_interaural_axis_is_resolved_by_a_turn(azimuth_deg):
+    # born on the axis, the track's two sides start in one place; each following the
+    # candidate nearer to it, they stayed one through any turn and never resolved
+    turned = run([azimuth_deg], frames=40, yaw_of=turn)[-1].tracks
+    assert len(turned) == 1 and turned[0].front_back_resolved
+    assert abs(bm.wrap_angle(np.deg2rad(turned[0].azimuth_world_deg - azimuth_deg))) < np.deg2rad(2.0)
+
+
 def test_an_unresolved_track_reports_its_mirror_image_until_a_turn_settles_it():
     still = run([150], frames=40)[-1].tracks[0]
     assert abs(still.azimuth_world_deg - 30.0) < 2.0        # heard in front first
