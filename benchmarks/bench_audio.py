@@ -31,7 +31,8 @@ def bench(frames: int, fs: float) -> dict:
     config = BinauralConfig(fs=fs, snr_db=10.0, snr_reference_db_spl=66.5)
     renderer = BinauralRenderer(3, config, streams[3])
     sources = [make_source("noise", fs, 70.0, s) for s in streams[:3]]
-    expert = LocalisationExpert(LocaliserConfig(fs=fs), TrackerConfig(frame_s=config.frame_s))
+    expert = LocalisationExpert(LocaliserConfig(fs=fs, frame_s=config.frame_s),
+                                TrackerConfig(frame_s=config.frame_s))
     azimuths = np.deg2rad([30.0, -70.0, 140.0])
     positions = 1.5 * np.stack([np.cos(azimuths), np.sin(azimuths), np.zeros(3)], axis=1)
     n = config.frame_samples

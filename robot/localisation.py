@@ -1154,6 +1154,12 @@ class LocalisationExpert:
     ----------
     config : LocaliserConfig, optional
     tracker : TrackerConfig, optional
+        Both with the same ``frame_s``: the tracker advances by one frame per call.
+
+    Raises
+    ------
+    ValueError
+        When the two configurations' frame lengths differ.
 
     Examples
     --------
@@ -1170,6 +1176,10 @@ class LocalisationExpert:
         self.cues = CueEstimator(self.config)
         self.tracker = AzimuthTracker(tracker, self.config.head_radius_m,
                                       self.config.speed_of_sound_m_s, self.config.itd_model)
+        if self.tracker.config.frame_s != self.config.frame_s:
+            raise ValueError(f"LocaliserConfig.frame_s ({self.config.frame_s} s) and "
+                             f"TrackerConfig.frame_s ({self.tracker.config.frame_s} s) differ")
+        self._frame_samples = int(round(self.config.fs * self.config.frame_s))
 
     def process(self, ear_signals, head_yaw: float) -> LocalisationFrame:
         """Estimate and track the sources of one frame.
@@ -1177,7 +1187,8 @@ class LocalisationExpert:
         Parameters
         ----------
         ear_signals : array_like
-            Pressure at the ears, pascals, shape ``(2, n)``, index 0 the left ear.
+            Pressure at the ears, pascals, shape ``(2, n)``, index 0 the left ear, ``n =
+            fs frame_s`` of the configuration (one frame: the tracker's clock counts calls).
         head_yaw : float
             Head yaw during the frame, world radians (see
             :func:`robot.binaural_model.head_yaw_from_rotation`).
@@ -1185,9 +1196,22 @@ class LocalisationExpert:
         Returns
         -------
         LocalisationFrame
+
+        Raises
+        ------
+        ValueError
+            On bad ear signals (see :meth:`CueEstimator.estimate`), a frame of another
+            length than ``fs frame_s`` (another sampling rate or frame length than the
+            configuration's), or a yaw that is not a finite number.
         """
         if not _is_number(head_yaw) or not math.isfinite(head_yaw):
             raise ValueError(f"head_yaw must be a finite number of radians, got {head_yaw!r}")
+        n = np.shape(ear_signals)[-1] if np.ndim(ear_signals) else 0
+        if n != self._frame_samples and np.ndim(ear_signals) == 2:
+            raise ValueError(f"ear_signals has {n} samples per ear; a frame of "
+                             f"{self.config.frame_s} s at {self.config.fs:g} Hz has "
+                             f"{self._frame_samples} (another sampling rate or frame length "
+                             "than LocaliserConfig's?)")
         estimate = self.cues.estimate(ear_signals, float(head_yaw))
         lateral, strength = estimate.lateral, estimate.strength
         if lateral.size == 1 and math.isfinite(estimate.lateral_ild) \

@@ -426,7 +426,8 @@ class CoSimulation:
         if config.localiser == "oracle":
             self.oracle = OracleTracks(scenario.n_objects, scenario.frame_s)
         else:
-            self.localiser = LocalisationExpert(LocaliserConfig(fs=config.fs),
+            self.localiser = LocalisationExpert(LocaliserConfig(fs=config.fs,
+                                                                frame_s=scenario.frame_s),
                                                 TrackerConfig(frame_s=scenario.frame_s))
         self._audio_m = scenario.audio_index
         self._visual_m = scenario.visual_index

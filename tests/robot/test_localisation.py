@@ -293,6 +293,13 @@ def test_bad_input_is_named():
         expert.process(np.zeros((3, N)), 0.0)
     with pytest.raises(ValueError, match="head_yaw"):
         expert.process(np.zeros((2, N)), float("nan"))
+    # 48 kHz audio into the 16 kHz expert found no cue at all, silently
+    with pytest.raises(ValueError, match="960 samples per ear; a frame of 0.02 s at 16000 Hz has 320"):
+        expert.process(np.zeros((2, 3 * N)), 0.0)
+    with pytest.raises(ValueError, match="frame_s .* differ"):
+        LocalisationExpert(LocaliserConfig(frame_s=0.01))
+    assert LocalisationExpert(LocaliserConfig(frame_s=0.01), TrackerConfig(frame_s=0.01)) \
+        .process(np.zeros((2, N // 2)), 0.0).tracks == ()
     with pytest.raises(ValueError, match="fs"):
         LocaliserConfig(fs=4000.0)
     with pytest.raises(ValueError, match="max_sources"):
