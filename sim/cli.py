@@ -26,6 +26,8 @@ COMMANDS = {
     "localise-eval": ("sim.localise_eval", "localisation-accuracy suite"),
     "vision-eval": ("sim.vision_eval", "visual-label expert against the rendered ground truth"),
     "cosim": ("sim.cosim_run", "closed-loop co-simulation: DWmod turns the PyBullet head"),
+    "fire-turns": ("sim.fire_turns",
+                   "why each fire turn of a dwmod cosim folder came in time or not"),
 }
 
 

@@ -1,0 +1,121 @@
+"""``dwmod fire-turns``: the reading of each fire turn from a co-simulation's log."""
+
+import csv
+import io
+import json
+
+import pytest
+import yaml
+
+from sim.cli import main
+from sim.fire_turns import fire_turns, read_log
+from sim.scenario import parse_scenario
+
+FIRE = {
+    "name": "short fire", "n_frames": 120,
+    "modalities": [{"name": "audio", "labels": ["talking", "crackling"]},
+                   {"name": "visual", "labels": ["person", "fire"], "needs_view": True}],
+    "error_rates": {"audio": 0.0, "visual": 0.0},
+    "world": {"room_size_m": [0, 0]},
+    "objects": [
+        {"id": 1, "name": "talker", "azimuth_deg": 60,
+         "labels": {"audio": [[0, 120, "talking"]], "visual": [[0, 120, "person"]]}},
+        {"id": 2, "name": "fire", "azimuth_deg": -100, "present": [30, 120],
+         "labels": {"audio": [[30, 120, "crackling"]], "visual": [[30, 120, "fire"]]}},
+    ],
+    "ideal": [[0, 30, 1], [30, 120, 2]],
+}
+HEADER = ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot", "focus_track",
+          "focus_object", "triggered", "tracks (id:azimuth_deg:active:audio:visual:weight:object)",
+          "true_azimuth_o1_deg", "true_azimuth_o2_deg", "sounding_o1", "sounding_o2"]
+
+
+def log_row(run, n, yaw, focus_track, focus_object, tracks):
+    text = " ".join(f"{t}:0.0:1:talking:none:{w}:{obj}" for t, w, obj in tracks)
+    return [run, n, f"{n * 0.02:.2f}", f"{yaw:.2f}", "0.00", 0, focus_track, focus_object, 1,
+            text, "60.00", "-100.00" if n >= 30 else "", 1, int(n >= 30)]
+
+
+def write_log(path, rows):
+    text = io.StringIO()
+    writer = csv.writer(text, lineterminator="\n")
+    writer.writerow(HEADER)
+    writer.writerows(rows)
+    path.write_text(text.getvalue())
+
+
+def test_each_reading_of_a_turn(tmp_path):
+    scenario = parse_scenario(FIRE, "fire.yaml")
+    rows = []
+    # run 0: the head held on the talker by a saturated weight; the focus goes to the fire
+    # at 0.1 s, which two objects follow from 0.12 s, and back to the talker at 0.3 s;
+    # the head faces the fire at 1.2 s: a miss
+    for n in range(120):
+        tracks = [(5, "1.000", 1)]
+        if n >= 30:
+            tracks.append((7, "0.990", 2))
+        if 36 <= n < 40:
+            tracks.append((8, "0.500", 2))
+        if n >= 30:
+            tracks.append((9, "nan", 2))               # a track holding no model object
+        focus = (7, 2) if 35 <= n < 45 else (5, 1)
+        rows.append(log_row(0, n, -100.0 if n >= 90 else 60.0, *focus, tracks))
+    # run 1: the head at rest, nothing focused until the fire at 0.04 s, faced at 0.5 s
+    for n in range(120):
+        tracks = [(3, "0.990", 2)] if n >= 30 else []
+        focus = (3, 2) if n >= 32 else (-1, 0)
+        rows.append(log_row(1, n, -100.0 if n >= 55 else 0.0, *focus, tracks))
+    write_log(tmp_path / "log_dynamic.csv", rows)
+    miss, hit = fire_turns(scenario, "dynamic", read_log(tmp_path / "log_dynamic.csv", [1, 2]))
+    assert (miss.in_time, miss.faced_s, miss.focus_s) == (False, 1.2, 0.1)
+    assert miss.left and miss.focus_at_1s == "o1" and miss.head_on == "o1"
+    assert miss.saturated and miss.fire_objects == 2
+    assert (hit.in_time, hit.faced_s, hit.focus_s) == (True, 0.5, 0.04)
+    assert not hit.left and hit.focus_at_1s == "o2" and hit.head_on == ""
+    assert not hit.saturated and hit.fire_objects == 1
+
+
+@pytest.fixture
+def cosim_folder(tmp_path):
+    path = tmp_path / "fire.yaml"
+    path.write_text(yaml.safe_dump(FIRE))
+    out = tmp_path / "out"
+    assert main(["cosim", str(path), "--runs", "3", "--strategy", "dynamic,reflex",
+                 "--camera-every", "5", "--label-runs", "1", "--out", str(out)]) == 0
+    return out
+
+
+def test_the_turns_in_time_are_those_metrics_json_counts(cosim_folder, tmp_path, capsys,
+                                                           monkeypatch):
+    capsys.readouterr()
+    monkeypatch.chdir(tmp_path)         # the scenario file as metrics.json names it
+    table = tmp_path / "turns" / "turns.csv"
+    assert main(["fire-turns", str(cosim_folder), "--list", "--csv", str(table)]) == 0
+    printed = capsys.readouterr().out
+    metrics = json.loads((cosim_folder / "metrics.json").read_text())
+    rows = list(csv.DictReader(table.read_text().splitlines()))
+    assert len(rows) == 6 and {r["strategy"] for r in rows} == {"dynamic", "reflex"}
+    for name in ("dynamic", "reflex"):
+        stats = metrics["strategies"][name]
+        in_time = sum(int(r["in_time"]) for r in rows if r["strategy"] == name)
+        assert in_time == round(stats["fire_turn_within_1s_rate"] * stats["fire_ignitions"])
+        assert f"{name}: the fire faced within 1 s of its ignition in {in_time} of 3" in printed
+    assert "two or more objects followed the fire" in printed
+
+
+def test_bad_input_is_named(tmp_path, capsys):
+    assert main(["fire-turns", str(tmp_path / "nowhere")]) == 2
+    assert "DIR: " in capsys.readouterr().err
+    assert main(["fire-turns", str(tmp_path)]) == 2
+    assert "metrics.json: (file): no such file" in capsys.readouterr().err
+    (tmp_path / "fire.yaml").write_text(yaml.safe_dump(FIRE))
+    write_log(tmp_path / "log_dynamic.csv", [])
+    assert main(["fire-turns", str(tmp_path), "--scenario", str(tmp_path / "fire.yaml"),
+                 "--strategy", "binary"]) == 2
+    assert "no log_binary.csv" in capsys.readouterr().err
+    (tmp_path / "log_dynamic.csv").write_text("run,frame\n0,0\n")
+    assert main(["fire-turns", str(tmp_path), "--scenario", str(tmp_path / "fire.yaml")]) == 2
+    assert "log_dynamic.csv: (header): not a dwmod cosim log" in capsys.readouterr().err
+    write_log(tmp_path / "log_dynamic.csv", [log_row(0, 0, 0.0, -1, 0, [])[:-3]])
+    assert main(["fire-turns", str(tmp_path), "--scenario", str(tmp_path / "fire.yaml")]) == 2
+    assert "log_dynamic.csv: line 2: cannot be read" in capsys.readouterr().err
