@@ -24,7 +24,24 @@ Definitions
   missed, not as an error.
 - *Front/back confusion*: at the end of the run, the source's track is nearer the mirror
   image of the source about the head's interaural axis than the source itself. Sources
-  within 10 degrees of the axis (mirror within 20 degrees) are left out.
+  within 10 degrees of the axis (mirror within 20 degrees) are left out. A track that no
+  turn has settled reports the candidate in front of the head, so with a still head every
+  source behind is confused and every source in front is not: the still-head figure is
+  the share of the sweep's sources behind the head (about half), not chance. Each cell
+  gives how many sources it scored (``n``), and ``localisation.json`` the 95 % Wilson
+  interval of its rate.
+- *False tracks*: confirmed tracks at the end of a run farther than 30 degrees from every
+  source and from every source's mirror image, per run. The same is counted in runs of
+  the diffuse noise alone (``noise_only_false_tracks_per_run``, one value per SNR's noise
+  level): GCC-PHAT is level-invariant, and stationary noise is not heard as silence (the
+  level gate learns a noise floor only from a change of level), so the noise gives
+  tracks of its own.
+
+What the figures are: the synthesis (:mod:`sim.binaural`) and the localisation expert
+share one head model (spherical head, Woodworth ITD, Brown & Duda shadow), so the errors
+are those of a matched model in an anechoic room with broadband noise sources; a
+mismatched head (another radius, another ITD model) or speech-like sources, whose
+pauses and harmonics give a talker several tracks, do worse.
 
 The head is a pure-geometry yaw-only head at the origin (:func:`sim.binaural.yaw_head_pose`);
 the co-simulation passes the PyBullet poses to the same synthesis API.
@@ -44,6 +61,7 @@ from scipy.optimize import linear_sum_assignment
 from robot import binaural_model as bm
 from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfig
 from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
+from sim.cosim_run import proportion_interval
 from sim.outputs import OutputDir, atomic_write_text
 from sim.sources import make_source
 from sim.suite import add_suite_arguments, check_suite_arguments, format_summary
@@ -61,6 +79,8 @@ TRACK_FROM_S = 0.5
 MATCH_RADIUS = float(np.deg2rad(30.0))
 #: Sources this close to the interaural axis are left out of front/back scoring, radians.
 AXIS_MARGIN = float(np.deg2rad(10.0))
+#: Runs of the diffuse noise alone, per SNR's noise level (the false tracks it gives).
+NOISE_ONLY_RUNS = 6
 
 
 @dataclass(frozen=True)
@@ -113,14 +133,18 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
         ``raw_errors`` (degrees, per matched peak and frame), ``tracked_errors`` (degrees,
         per source and frame from 0.5 s on), ``tracked_missed`` and ``tracked_total``
         (source-frames), ``confusions`` and ``scored`` (front/back, per source at the end),
-        ``seconds`` (wall time of synthesis + localisation + tracking) and ``frames``.
+        ``false_tracks`` (at the end; see the module docstring), ``seconds`` (wall time of
+        synthesis + localisation + tracking) and ``frames``. A trial may have no source
+        (the diffuse noise alone).
     """
     streams = rng.spawn(len(trial.azimuths) + 1)
     level_at_head = LEVEL_DB_SPL - 20.0 * math.log10(DISTANCE_M)
     config = BinauralConfig(fs=trial.fs, snr_db=trial.snr_db, snr_reference_db_spl=level_at_head)
     renderer = BinauralRenderer(len(trial.azimuths), config, streams[-1])
     sources = [make_source("noise", trial.fs, LEVEL_DB_SPL, s) for s in streams[:-1]]
-    expert = LocalisationExpert(LocaliserConfig(fs=trial.fs), TrackerConfig(frame_s=config.frame_s))
+    silence = np.zeros((0, config.frame_samples))
+    expert = LocalisationExpert(LocaliserConfig(fs=trial.fs, frame_s=config.frame_s),
+                                TrackerConfig(frame_s=config.frame_s))
     azimuths = np.asarray(trial.azimuths, dtype=float)
     positions = DISTANCE_M * np.stack([np.cos(azimuths), np.sin(azimuths), np.zeros_like(azimuths)],
                                       axis=1)
@@ -137,7 +161,7 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
         t_end = (k + 1) * config.frame_s
         yaw = head_yaw_at(t_end, trial.turn)
         mics, rotation = yaw_head_pose(yaw)
-        signals = np.stack([s.next_frame(n) for s in sources])
+        signals = np.stack([s.next_frame(n) for s in sources]) if sources else silence
         start = time.perf_counter()
         ears = renderer.render_frame(signals, positions, mics, rotation)
         frame = expert.process(ears, head_yaw_at(t_end - config.frame_s / 2, trial.turn))
@@ -155,8 +179,12 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
             tracked_errors.extend(errors)
             missed += n_missed
             total += azimuths.size
-    confusions = scored = 0
+    confusions = scored = false_tracks = 0
     if frame is not None:
+        places = np.concatenate([azimuths, bm.mirror_azimuth(azimuths, yaw)])
+        for track in frame.tracks:
+            if not (np.abs(bm.wrap_angle(track.azimuth_world - places)) <= MATCH_RADIUS).any():
+                false_tracks += 1
         for azimuth in azimuths:
             if abs(abs(_lateral(azimuth, yaw)) - np.pi / 2) < AXIS_MARGIN:
                 continue
@@ -170,7 +198,7 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
                     confusions += 1
     return {"raw_errors": raw_errors, "tracked_errors": tracked_errors, "tracked_missed": missed,
             "tracked_total": total, "confusions": confusions, "scored": scored,
-            "seconds": seconds, "frames": n_frames}
+            "false_tracks": false_tracks, "seconds": seconds, "frames": n_frames}
 
 
 def _match_tracks(tracks, azimuths: np.ndarray) -> tuple[list[float], int]:
@@ -225,6 +253,7 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
     total = len(conditions) * azimuths_deg.size
     root = np.random.SeedSequence(seed)
     trial_seeds = iter(root.spawn(total))
+    noise_seeds = iter(root.spawn(NOISE_ONLY_RUNS * len(snrs)))  # after the sweep's
     rows = []
     per_azimuth: dict[str, list] = {}
     seconds = frames = 0.0
@@ -232,7 +261,7 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
     done = 0
     for count, snr, turn in conditions:
         raw, tracked, errors_by_azimuth = [], [], []
-        missed = tracked_total = confusions = scored = 0
+        missed = tracked_total = confusions = scored = false_tracks = 0
         for i, az_deg in enumerate(azimuths_deg):
             rng = np.random.default_rng(next(trial_seeds))
             first = float(np.deg2rad(az_deg))
@@ -245,6 +274,7 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
             tracked_total += result["tracked_total"]
             confusions += result["confusions"]
             scored += result["scored"]
+            false_tracks += result["false_tracks"]
             errors_by_azimuth.append(_rms(result["raw_errors"]))
             seconds += result["seconds"]
             frames += result["frames"]
@@ -261,9 +291,20 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
             "tracked_rms_deg": _rms(tracked),
             "tracked_found": 1.0 - missed / tracked_total if tracked_total else math.nan,
             "front_back_confusion": confusions / scored if scored else math.nan,
+            "front_back_scored": scored,
+            "front_back_confusion_ci95": proportion_interval(confusions, scored) if scored else None,
+            "false_tracks_per_run": false_tracks / azimuths_deg.size,
+            "runs": int(azimuths_deg.size),
         })
         if count == 1 and not turn:
             per_azimuth[f"snr{snr:g}"] = errors_by_azimuth
+
+    noise_only = {}
+    for snr in snrs:
+        false_tracks = [run_trial(Trial((), snr, 0, duration),
+                                  np.random.default_rng(next(noise_seeds)))["false_tracks"]
+                        for _ in range(NOISE_ONLY_RUNS)]
+        noise_only[f"snr{snr:g}"] = round(float(np.mean(false_tracks)), 3)
 
     def pick(count, snr, head, key):
         for row in rows:
@@ -284,6 +325,7 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
         "three_sources_snr10_rms_deg": pick(3, 10.0, "turn", "tracked_rms_deg"),
         "three_sources_snr10_found": pick(3, 10.0, "turn", "tracked_found"),
         "three_sources_snr10_raw_lateral_rms_deg": pick(3, 10.0, "static", "raw_lateral_rms_deg"),
+        "noise_only_false_tracks_per_run": noise_only,
         "track_survives_2s_silence": silence_survival(),
         "ms_per_frame": 1e3 * seconds / frames,
         "ms_per_frame_three_sources": 1e3 * seconds_three / frames_three if frames_three else math.nan,
@@ -307,7 +349,8 @@ def silence_survival(fs: float = 16000.0, seed: int = 0) -> bool:
     config = BinauralConfig(fs=fs, snr_db=20.0, snr_reference_db_spl=level_at_head)
     renderer = BinauralRenderer(1, config, streams[1])
     source = make_source("noise", fs, LEVEL_DB_SPL, streams[0])
-    expert = LocalisationExpert(LocaliserConfig(fs=fs), TrackerConfig(frame_s=config.frame_s))
+    expert = LocalisationExpert(LocaliserConfig(fs=fs, frame_s=config.frame_s),
+                                TrackerConfig(frame_s=config.frame_s))
     azimuth = np.deg2rad(40.0)
     position = DISTANCE_M * np.array([[math.cos(azimuth), math.sin(azimuth), 0.0]])
     mics, rotation = yaw_head_pose(0.0)
@@ -329,17 +372,22 @@ def silence_survival(fs: float = 16000.0, seed: int = 0) -> bool:
 def format_table(rows: list[dict]) -> str:
     """The table as fixed-width text."""
     header = (f"{'sources':>7} {'SNR dB':>6} {'head':>6} {'raw lat RMS':>11} {'raw p95':>8} "
-              f"{'tracked RMS':>11} {'found':>6} {'front/back':>10}")
+              f"{'tracked RMS':>11} {'found':>6} {'front/back':>10} {'n':>4} {'false/run':>9}")
     lines = [header, "-" * len(header)]
     for r in rows:
         lines.append(f"{r['sources']:>7d} {r['snr_db']:>6.0f} {r['head']:>6} "
                      f"{r['raw_lateral_rms_deg']:>10.2f}° {r['raw_lateral_p95_deg']:>7.2f}° "
                      f"{r['tracked_rms_deg']:>10.2f}° {r['tracked_found']:>6.1%} "
-                     f"{r['front_back_confusion']:>10.1%}")
+                     f"{r['front_back_confusion']:>10.1%} {r['front_back_scored']:>4d} "
+                     f"{r['false_tracks_per_run']:>9.2f}")
     lines.append("raw lat RMS, raw p95: lateral error of the matched GCC-PHAT peaks, per "
                  "frame; tracked RMS: of the track matched to each source, from 0.5 s;")
     lines.append("found: sources with a track within 30°; front/back: tracks nearer the "
-                 "source's mirror image than the source at the end of the run")
+                 "source's mirror image than the source at the end of the run, of n sources "
+                 "(with a still head, the share behind it);")
+    lines.append("false/run: tracks 30° from every source and mirror image at the end of a "
+                 "run. One head model for synthesis and localisation (matched), broadband "
+                 "noise sources, anechoic")
     return "\n".join(lines)
 
 
@@ -378,7 +426,7 @@ def _plot(result: dict, out: OutputDir) -> None:
     ax.set_xticks(x, [f"{s} src\n{snr:g} dB" for s, snr in labels])
     ax.set_ylabel("front/back confusions (%)")
     ax.set_title("Front/back confusion of tracked azimuths")
-    ax.legend()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))   # off the bars' labels
     fig.tight_layout()
     fig.savefig(out.path("front_back_confusion.png"), dpi=120)
     plt.close(fig)
@@ -389,7 +437,11 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser(
         "localise-eval", help="localisation-accuracy suite (ITD/ILD synthesis, GCC-PHAT, Kalman)",
         description=__doc__.split("\n\n")[0])
-    add_suite_arguments(parser, "runs/localise-eval", "coarse sweep that runs in a few seconds")
+    add_suite_arguments(parser, "runs/localise-eval",
+                        "coarse sweep that runs in a few seconds: 30° azimuth steps, SNR "
+                        "0/10/20 dB, 1 and 3 sources, 0.8 s runs (the full sweep: 5°, "
+                        "0-40 dB, 1-3 sources, 1 s), so its figures differ from the full "
+                        "sweep's")
     parser.set_defaults(func=main)
 
 
@@ -399,9 +451,15 @@ PRODUCTS = ("localisation.json", "error_vs_azimuth.png", "front_back_confusion.p
 
 def main(args: argparse.Namespace) -> int:
     """Run the suite, print the table, write the files."""
+    from threadpoolctl import threadpool_limits
+
     check_suite_arguments(args, PRODUCTS)
     start = time.perf_counter()
-    result = run_suite(args.quick, args.seed)
+    # One BLAS thread, as dwmod cosim runs: the products are small, and with two threads
+    # the GCC-PHAT's matrix product sums in another order, which moved a few figures in
+    # their last digit from one machine's core count to another's.
+    with threadpool_limits(limits=1):
+        result = run_suite(args.quick, args.seed)
     elapsed = time.perf_counter() - start
     with OutputDir(args.out, products=PRODUCTS) as out:
         atomic_write_text(out.path("localisation.json"),

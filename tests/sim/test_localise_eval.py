@@ -22,6 +22,14 @@ def test_one_trial_is_scored():
     assert result["tracked_missed"] == 0
 
 
+def test_the_noise_alone_is_scored_for_its_false_tracks():
+    # every track the diffuse noise alone gives is a false one; nothing else is scored
+    result = localise_eval.run_trial(localise_eval.Trial((), 20.0, 0, 0.8),
+                                     np.random.default_rng(0))
+    assert result["scored"] == 0 and result["raw_errors"] == [] and result["tracked_total"] == 0
+    assert result["false_tracks"] >= 1
+
+
 def test_head_turn_profile():
     assert localise_eval.head_yaw_at(0.1, 1) == 0.0
     assert localise_eval.head_yaw_at(0.3, -1) == pytest.approx(-np.deg2rad(10.0))
@@ -48,7 +56,13 @@ def test_quick_suite_writes_its_files_and_meets_the_goals(tmp_path, capsys):
     assert data["front_back_confusion_with_turn"] <= 0.01
     assert data["front_back_confusion_static"] >= 0.3
     assert data["track_survives_2s_silence"] is True
-    assert "front/back" in capsys.readouterr().out
+    assert set(data["noise_only_false_tracks_per_run"]) == {"snr0", "snr10", "snr20"}
+    for row in data["table"]:
+        low, high = row["front_back_confusion_ci95"]
+        assert low <= row["front_back_confusion"] <= high and row["front_back_scored"] > 0
+        assert row["false_tracks_per_run"] >= 0 and row["runs"] == 12
+    printed = capsys.readouterr().out
+    assert "front/back" in printed and "false/run" in printed
 
 
 def test_bad_seed_is_an_input_error(tmp_path):
