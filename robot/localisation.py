@@ -906,6 +906,12 @@ class AzimuthTracker:
         lateral, strength, head_yaw = lateral.tolist(), strength.tolist(), float(head_yaw)
         if not all(map(math.isfinite, lateral + strength)):
             raise ValueError("lateral and strength must be finite")
+        if any(abs(theta) > 0.5 * math.pi for theta in lateral):
+            raise ValueError(f"lateral angles must be radians in [-pi/2, pi/2], got "
+                             f"{max(lateral, key=abs)!r}")
+        if any(not 0.0 < s <= 1.0 for s in strength):
+            raise ValueError(f"strength must be GCC-PHAT peak heights in (0, 1], got "
+                             f"{next(s for s in strength if not 0.0 < s <= 1.0)!r}")
         self._frame += 1
         for track in self._tracks:
             for hypothesis in track.hypotheses:

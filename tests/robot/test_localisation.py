@@ -296,6 +296,11 @@ def test_bad_input_is_named():
     # 48 kHz audio into the 16 kHz expert found no cue at all, silently
     with pytest.raises(ValueError, match="960 samples per ear; a frame of 0.02 s at 16000 Hz has 320"):
         expert.process(np.zeros((2, 3 * N)), 0.0)
+    tracker = AzimuthTracker()
+    with pytest.raises(ValueError, match=r"radians in \[-pi/2, pi/2\], got 45.0"):
+        tracker.update([45.0], [0.5], 0.0)                      # degrees by mistake
+    with pytest.raises(ValueError, match=r"\(0, 1\], got 5.0"):
+        tracker.update([0.5], [5.0], 0.0)
     with pytest.raises(ValueError, match="frame_s .* differ"):
         LocalisationExpert(LocaliserConfig(frame_s=0.01))
     assert LocalisationExpert(LocaliserConfig(frame_s=0.01), TrackerConfig(frame_s=0.01)) \
