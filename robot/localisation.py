@@ -120,7 +120,8 @@ class LocaliserConfig:
         A frame within this much of the noise floor is silence, once the window has seen
         more than twice this much of level range (i.e. once a silence has been heard).
     frame_s : float
-        Frame length the noise-floor window is counted in, seconds.
+        Frame length, seconds: the noise-floor window is counted in it, and a frame given
+        to :meth:`LocalisationExpert.process` has ``fs frame_s`` samples per ear.
     smoothing : float
         Recursive averaging of the GCC-PHAT function over frames, ``r <- s r + (1 - s)
         r_now``, in [0, 1): steadier peaks for simultaneous sources. The average lags the
@@ -1212,9 +1213,9 @@ class LocalisationExpert:
         """
         if not _is_number(head_yaw) or not math.isfinite(head_yaw):
             raise ValueError(f"head_yaw must be a finite number of radians, got {head_yaw!r}")
-        n = np.shape(ear_signals)[-1] if np.ndim(ear_signals) else 0
-        if n != self._frame_samples and np.ndim(ear_signals) == 2:
-            raise ValueError(f"ear_signals has {n} samples per ear; a frame of "
+        shape = np.shape(ear_signals)    # other shapes: the estimator says what is wrong
+        if len(shape) == 2 and shape[1] != self._frame_samples:
+            raise ValueError(f"ear_signals has {shape[1]} samples per ear; a frame of "
                              f"{self.config.frame_s} s at {self.config.fs:g} Hz has "
                              f"{self._frame_samples} (another sampling rate or frame length "
                              "than LocaliserConfig's?)")
