@@ -1186,7 +1186,7 @@ class LocalisationExpert:
         if self.tracker.config.frame_s != self.config.frame_s:
             raise ValueError(f"LocaliserConfig.frame_s ({self.config.frame_s} s) and "
                              f"TrackerConfig.frame_s ({self.tracker.config.frame_s} s) differ")
-        self._frame_samples = int(round(self.config.fs * self.config.frame_s))
+        self._frame_samples = round(self.config.fs * self.config.frame_s)
 
     def process(self, ear_signals, head_yaw: float) -> LocalisationFrame:
         """Estimate and track the sources of one frame.

@@ -122,7 +122,7 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
     fires = [k for k, o in enumerate(scenario.objects)
              if any("fire" in m.labels and (track == m.labels.index("fire")).any()
                     for m, track in zip(scenario.modalities, o.labels))]
-    second = int(round(1.0 / scenario.frame_s))
+    second = round(1.0 / scenario.frame_s)
     out = []
     for run, r in sorted(runs.items()):
         T = len(r.yaw)
@@ -177,11 +177,11 @@ def summary(strategy: str, turns: list[FireTurn]) -> str:
         values = [v for v in values if v is not None]
         return f"{np.median(values):.2f} s" if values else "-"
 
+    focused = sum(1 for t in turns if t.focus_s is not None and t.focus_s <= 1.0)
     lines = [f"{strategy}: the fire faced within 1 s of its ignition in {len(hits)} of {n}",
-             f"  the focus on the fire (or its image) within 1 s: "
-             f"{sum(1 for t in turns if t.focus_s is not None and t.focus_s <= 1.0)} of {n}; "
-             f"in the runs in time, a median {median(t.focus_s for t in hits)} after the "
-             f"ignition, and the head faced it a median {median(t.faced_s for t in hits)} after"]
+             (f"  the focus on the fire (or its image) within 1 s: {focused} of {n}; in the "
+              f"runs in time, a median {median(t.focus_s for t in hits)} after the ignition, "
+              f"and the head faced it a median {median(t.faced_s for t in hits)} after")]
     if misses:
         late = sorted(t.faced_s for t in misses if t.faced_s is not None)
         never = sum(1 for t in misses if t.faced_s is None)
