@@ -158,6 +158,14 @@ def facing(scenario: Scenario, yaw: np.ndarray, true_azimuth: np.ndarray, target
         return np.cos(yaw - goal) >= math.cos(tolerance)
 
 
+def fire_objects(scenario: Scenario) -> list[int]:
+    """Indices of the objects that carry the ``fire`` label in some modality: the fire
+    turns of ``metrics.json`` are counted from each one's first frame of presence."""
+    return [k for k, o in enumerate(scenario.objects)
+            if any("fire" in m.labels and (track == m.labels.index("fire")).any()
+                   for m, track in zip(scenario.modalities, o.labels))]
+
+
 def run_metrics(scenario: Scenario, result: RunResult) -> dict:
     """Metrics of one run; see :func:`summarise_runs`."""
     from sim.evaluation import ideal_events
@@ -170,11 +178,8 @@ def run_metrics(scenario: Scenario, result: RunResult) -> dict:
     for onset, end in zip(events.onset, events.end):
         hit = np.flatnonzero(on[onset:end])
         latency.append(hit[0] * scenario.frame_s if hit.size else np.nan)
-    fires = [k for k, o in enumerate(scenario.objects)
-             if any("fire" in m.labels and (track == m.labels.index("fire")).any()
-                    for m, track in zip(scenario.modalities, o.labels))]
     fire_turns = []
-    for k in fires:
+    for k in fire_objects(scenario):
         onset = scenario.objects[k].present[0]
         window = slice(onset, min(onset + int(round(1.0 / scenario.frame_s)) + 1, T))
         if onset < T:

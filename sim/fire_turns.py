@@ -116,26 +116,23 @@ def read_log(path: Path, object_ids: list[int]) -> dict[int, _Run]:
 
 def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]:
     """The fire turns of one strategy's runs (see the module docstring)."""
-    from sim.cosim_run import FACING_TOLERANCE
+    from sim.cosim_run import facing, fire_objects
 
     ids = [o.id for o in scenario.objects]
-    fires = [k for k, o in enumerate(scenario.objects)
-             if any("fire" in m.labels and (track == m.labels.index("fire")).any()
-                    for m, track in zip(scenario.modalities, o.labels))]
-    second = round(1.0 / scenario.frame_s)
+    frame_s = scenario.frame_s
+    second = round(1.0 / frame_s)
     out = []
     for run, r in sorted(runs.items()):
         T = len(r.yaw)
         yaw, true = np.array(r.yaw), np.array(r.true).reshape(T, len(ids))
         focus_object = np.array(r.focus_object)
-        for k in fires:
+        for k in fire_objects(scenario):
             onset = scenario.objects[k].present[0]
             if not 0 < onset < T:
                 continue
-            with np.errstate(invalid="ignore"):
-                facing = np.cos(yaw - true[:, k]) >= math.cos(FACING_TOLERANCE)
+            on_it = facing(scenario, yaw, true, np.full(T, k))
             end = min(onset + second + 1, T)            # as metrics.json counts it
-            faced = onset + np.flatnonzero(facing[onset:])
+            faced = onset + np.flatnonzero(on_it[onset:])
             faced_at = int(faced[0]) if faced.size else None
             on_fire = onset + np.flatnonzero(focus_object[onset:] == ids[k])
             focus_at = int(on_fire[0]) if on_fire.size else None
@@ -154,10 +151,9 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
             saturated = weights.get(r.focus_track[before], -math.inf) >= SATURATED_WEIGHT
             split = max((sum(1 for _, w, obj in r.tracks[n] if obj == ids[k] and math.isfinite(w))
                          for n in range(onset, end)), default=0)
-            frame_s = scenario.frame_s
             out.append(FireTurn(
                 strategy=strategy, run=run, fire=f"o{ids[k]}",
-                in_time=bool(facing[onset:end].any()),
+                in_time=bool(on_it[onset:end].any()),
                 faced_s=None if faced_at is None else round((faced_at - onset) * frame_s, 4),
                 focus_s=None if focus_at is None else round((focus_at - onset) * frame_s, 4),
                 left=left, focus_at_1s=where, head_on=" ".join(near), saturated=saturated,
