@@ -37,6 +37,22 @@ Definitions
   level gate learns a noise floor only from a change of level), so the noise gives
   tracks of its own.
 
+Summary keys of ``localisation.json`` (each a cell of the table, or a mean of cells):
+
+- ``single_source_snr20_rms_deg``, ``single_source_snr0_rms_deg``: raw lateral RMS of one
+  source with a still head, at 20 and 0 dB;
+- ``single_source_snr20_tracked_rms_deg``: tracked RMS of one source at 20 dB with the
+  turn;
+- ``front_back_confusion_static``, ``front_back_confusion_with_turn``: one source, the
+  mean over the SNR rows of a still head and of the turn;
+- ``three_sources_snr10_rms_deg``, ``three_sources_snr10_found``: tracked RMS and found
+  fraction of three sources at 10 dB with the turn; ``..._raw_lateral_rms_deg``: their
+  raw lateral RMS with a still head;
+- ``track_survives_2s_silence``: one case (40°, 20 dB, still head; :func:`silence_survival`);
+- ``ms_per_frame``, ``ms_per_frame_three_sources``: wall time of synthesis, localisation
+  and tracking per 20 ms frame over all the trials and over those with three sources
+  (one BLAS thread; the machine's load shows in it).
+
 What the figures are: the synthesis (:mod:`sim.binaural`) and the localisation expert
 share one head model (spherical head, Woodworth ITD, Brown & Duda shadow), so the errors
 are those of a matched model in an anechoic room with broadband noise sources; a
