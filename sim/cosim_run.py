@@ -41,6 +41,7 @@ from dataclasses import asdict, dataclass, replace
 import numpy as np
 
 from sim.errors import InputError
+from sim.evaluation import proportion_interval
 from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
 from sim.scenario import Scenario, load_scenario
 
@@ -296,15 +297,6 @@ def summarise_runs(scenario: Scenario, results: list[RunResult]) -> dict:
         "attended_turns": len(before),
         "realtime_factor": float(np.mean([m["realtime_factor"] for m in per_run])),
     }
-
-
-def proportion_interval(successes: int, trials: int, confidence: float = 0.95) -> list[float]:
-    """Wilson score interval of a rate, ``[low, high]``: how far a rate measured on a few
-    dozen runs can be from the rate itself (38 of 50 gives 0.63-0.86)."""
-    from scipy.stats import binomtest
-
-    ci = binomtest(int(successes), int(trials)).proportion_ci(confidence, method="wilson")
-    return [float(ci.low), float(ci.high)]
 
 
 def heard_activity(emitting: np.ndarray, frame_s: float, hangover_s: float) -> np.ndarray:

@@ -7,7 +7,10 @@
   where the ideal is to rest);
 - **latency**: for each event of the ideal schedule (a frame where its target becomes an
   object), the frames from the event's onset to the first frame the head faces it, within
-  that segment of the schedule; events never faced count as misses.
+  that segment of the schedule; events never faced count as misses;
+- **intervals**: the Wilson score interval of a rate measured over runs
+  (:func:`proportion_interval`), for the co-simulation's fire turns and the
+  localisation suite's front/back confusions.
 """
 
 from __future__ import annotations
@@ -93,3 +96,12 @@ def summarise(scenario: Scenario, focus: np.ndarray, yaw: np.ndarray,
         "latency_s_mean": mean_latency * scenario.frame_s,
         "missed_event_fraction": float(np.mean(~np.isfinite(lat))) if lat.size else 0.0,
     }
+
+
+def proportion_interval(successes: int, trials: int, confidence: float = 0.95) -> list[float]:
+    """Wilson score interval of a rate, ``[low, high]``: how far a rate measured on a few
+    dozen runs can be from the rate itself (38 of 50 gives 0.63-0.86)."""
+    from scipy.stats import binomtest
+
+    ci = binomtest(int(successes), int(trials)).proportion_ci(confidence, method="wilson")
+    return [float(ci.low), float(ci.high)]

@@ -77,7 +77,7 @@ from scipy.optimize import linear_sum_assignment
 from robot import binaural_model as bm
 from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfig
 from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
-from sim.cosim_run import proportion_interval
+from sim.evaluation import proportion_interval
 from sim.outputs import OutputDir, atomic_write_text
 from sim.sources import make_source
 from sim.suite import add_suite_arguments, check_suite_arguments, format_summary
