@@ -344,8 +344,10 @@ class DynamicWeighting:
             raise ValueError(f"{type(self.strategy).__name__}.weights must return shape "
                              f"(n_runs, n_objects) = {(self.n_runs, self.n_objects)}, "
                              f"got {weights.shape}")
-        if np.logical_or.reduce(np.abs(weights) > 1.0, axis=None):
-            raise ValueError(f"{type(self.strategy).__name__}.weights must be in [-1, 1]")
+        # written as "not within" so that a NaN weight is refused too
+        if not np.logical_and.reduce(np.abs(weights) <= 1.0, axis=None):
+            raise ValueError(f"{type(self.strategy).__name__}.weights must be in [-1, 1] "
+                             f"(NaN is not)")
         weights = np.where(eligible, weights.T, -1.0)
 
         # Algorithm 1: the object of maximal weight; Eq. (10): turn if w > threshold.

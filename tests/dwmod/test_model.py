@@ -331,12 +331,18 @@ def test_a_strategy_that_breaks_the_interface_is_named():
         def weights(self, inputs):
             return np.full(inputs.n.shape, 5.0)
 
+    class NotANumber(Strategy):
+        def weights(self, inputs):
+            return np.full(inputs.n.shape, np.nan)
+
     frame = obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)])
     with pytest.raises(ValueError, match=r"Transposed.weights must return shape "
                                          r"\(n_runs, n_objects\) = \(1, 3\), got \(3, 1\)"):
         DynamicWeighting(LABELS, 3, strategy=Transposed()).step(frame)
     with pytest.raises(ValueError, match=r"TooLarge.weights must be in \[-1, 1\]"):
         DynamicWeighting(LABELS, 3, strategy=TooLarge()).step(frame)
+    with pytest.raises(ValueError, match=r"NotANumber.weights must be in \[-1, 1\] \(NaN"):
+        DynamicWeighting(LABELS, 3, strategy=NotANumber()).step(frame)
 
 
 def test_retired_slots_are_free_and_their_objects_still_counted():
