@@ -46,8 +46,6 @@ from sim.scenario import Scenario
 from sim.sources import SOURCE_CLASSES, check_sampling_rate, make_source
 from sim.world import World
 
-#: Default source levels at 1 m, dB SPL: each sound class's typical level.
-DEFAULT_LEVELS_DB_SPL = {kind: cls.typical_level_db_spl for kind, cls in SOURCE_CLASSES.items()}
 #: Where an absent object's (silent) source is parked for the renderer, m, from the head.
 _PARKED_OFFSET = np.array([3.0, 0.0, 0.0])
 #: Where the loop's tracks can come from (``CosimConfig.localiser``).
@@ -80,7 +78,9 @@ class CosimConfig:
         DWmod object slots; a track that finds none takes the slot of the track gone the
         longest.
     levels_db_spl : dict
-        Source level at 1 m per sound class, dB SPL.
+        Source level at 1 m per sound class, dB SPL, for the classes whose typical level
+        (``typical_level_db_spl`` of their class in :data:`sim.sources.SOURCE_CLASSES`,
+        read when the run starts) it overrides; empty by default.
     truth_gate : float
         Largest azimuth difference, rad, for the simulation to say which source a track
         follows (ground truth for the audio-label expert and the evaluation), from the
@@ -122,7 +122,7 @@ class CosimConfig:
     snr_reference_db_spl: float = SOURCE_CLASSES["talking"].typical_level_db_spl
     camera_every: int | None = None
     n_slots: int = 8
-    levels_db_spl: dict = field(default_factory=lambda: dict(DEFAULT_LEVELS_DB_SPL))
+    levels_db_spl: dict = field(default_factory=dict)
     truth_gate: float = math.radians(20.0)
     reid_gate: float = math.radians(10.0)
     activity_hangover_s: float = 0.3
@@ -220,7 +220,8 @@ class SoundScene:
     fs : float
         Sampling rate, Hz.
     levels_db_spl : dict
-        Level at 1 m per class, dB SPL, for objects whose body does not set it.
+        Level at 1 m per class, dB SPL, for objects whose body does not set it; a class
+        not in it sounds at the typical level of its source model.
     seeds : sequence of np.random.SeedSequence
         One per object.
     """
@@ -236,9 +237,10 @@ class SoundScene:
             sources = {}
             for label, rng_seq in zip(classes, rngs):
                 kind = self.audio.labels[label]
-                level = own.get(kind, levels_db_spl.get(kind, levels_db_spl["noise"]))
-                sources[label] = make_source(kind if kind in SOURCE_CLASSES else "noise",
-                                             fs, level, np.random.default_rng(rng_seq))
+                model = kind if kind in SOURCE_CLASSES else "noise"  # no model: noise
+                level = own.get(kind, levels_db_spl.get(
+                    kind, levels_db_spl.get(model, SOURCE_CLASSES[model].typical_level_db_spl)))
+                sources[label] = make_source(model, fs, level, np.random.default_rng(rng_seq))
             self._sources.append(sources)
 
     def classes_at(self, frame: int) -> list[str | None]:

@@ -716,6 +716,25 @@ def test_a_body_sets_its_own_sound_level_and_a_bad_one_is_named(tmp_path):
         parse_scenario(raw, "short.yaml")
 
 
+def test_a_sound_class_registered_after_import_sounds_at_its_own_level(monkeypatch):
+    from sim.cosim import SoundScene
+    from sim.sources import SOURCE_CLASSES, Talking
+
+    class LoudTalking(Talking):
+        typical_level_db_spl = Talking.typical_level_db_spl + 20.0
+
+    scenario = parse_scenario(yaml.safe_load(yaml.safe_dump(SHORT)), "short.yaml")
+
+    def level_db(seed):
+        sounds = SoundScene(scenario, 16000.0, {}, np.random.SeedSequence(seed).spawn(2))
+        signal = np.concatenate([sounds.next_frame(n, 320)[0] for n in range(60, 160)], axis=1)
+        return 20 * np.log10(np.sqrt(np.mean(signal**2)))
+
+    before = level_db(0)
+    monkeypatch.setitem(SOURCE_CLASSES, "talking", LoudTalking)
+    assert level_db(0) - before == pytest.approx(20.0, abs=1e-6)
+
+
 def test_the_label_level_with_the_neck_counts_the_orders_not_the_yaw():
     # The reflex turns to every onset whatever it sees: the same orders with instant turns
     # and with the neck's, though the neck's head takes a while to follow each.
