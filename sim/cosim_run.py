@@ -37,6 +37,7 @@ import sys
 import time
 from array import array
 from dataclasses import asdict, dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
@@ -435,7 +436,7 @@ def _validate(args):
         from sim.scene import resolve_scene
 
         args.camera_every = resolve_scene(scenario)[0].camera_every
-    check_writable(args.out, files=_products())
+    check_writable(args.out, files=_products(args.out))
     from sim.cosim import _one_rate
 
     config = CosimConfig(model=model, camera_every=args.camera_every, localiser=args.localiser)
@@ -571,12 +572,21 @@ def _strategy_files(name: str) -> tuple[str, str, str]:
     return f"log_{name}.csv", f"audio_{name}.wav", f"head_yaw_{name}.png"
 
 
-def _products() -> tuple[str, ...]:
-    """Every file ``dwmod cosim`` may write in its output folder."""
+def _products(directory=None) -> tuple[str, ...]:
+    """Every file ``dwmod cosim`` may write in its output folder: those of every strategy
+    registered now and, in ``directory``, those of every strategy an earlier run there
+    wrote (one registered then, perhaps not now), so that a run leaves no other run's
+    strategy files beside its own."""
     from dwmod import STRATEGIES
 
+    names = dict.fromkeys(STRATEGIES)
+    if directory is not None and Path(directory).is_dir():
+        for pattern in _strategy_files("*"):
+            prefix, suffix = pattern.split("*")
+            for path in sorted(Path(directory).glob(pattern)):
+                names[path.name[len(prefix):len(path.name) - len(suffix)]] = None
     return ("metrics.json", _VIDEO, _FOCUS_PLOT,
-            *(f for name in STRATEGIES for f in _strategy_files(name)))
+            *(f for name in names for f in _strategy_files(name)))
 
 
 def write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed,
@@ -629,7 +639,7 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
               "tracks (id:azimuth_deg:active:audio:visual:weight:object)",
               *(f"true_azimuth_o{o.id}_deg" for o in scenario.objects),
               *(f"sounding_o{o.id}" for o in scenario.objects)]
-    with OutputDir(args.out, products=_products()) as out:
+    with OutputDir(args.out, products=_products(args.out)) as out:
         for name, runs in by_strategy.items():
             if not runs:                           # not started before an interruption
                 continue

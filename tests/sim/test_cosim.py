@@ -414,6 +414,9 @@ def test_a_rerun_into_the_same_folder_leaves_none_of_the_earlier_runs_files(tmp_
     assert cosim(tmp_path, short_file, "--strategy", "dynamic,reflex", "--video", *common) == 0
     notes = tmp_path / "out" / "notes.txt"
     notes.write_text("mine")
+    # the files of a strategy that was registered for the earlier run and is not now
+    for name in ("log_slow.csv", "audio_slow.wav", "head_yaw_slow.png"):
+        (tmp_path / "out" / name).write_text("an earlier run's")
     assert cosim(tmp_path, short_file, "--strategy", "dynamic", *common) == 0
     names = sorted(p.name for p in (tmp_path / "out").iterdir())
     assert names == ["audio_dynamic.wav", "focus_timeline.png", "head_yaw_dynamic.png",
