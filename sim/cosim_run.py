@@ -46,7 +46,6 @@ from sim.evaluation import proportion_interval
 from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
 from sim.scenario import Scenario, load_scenario
 
-STRATEGY_ORDER = ("dynamic", "binary", "reflex")
 #: Tolerance of "facing" an object in the co-simulation (and in its label-level twin):
 #: the head points at a localisation estimate, a few degrees off the true azimuth.
 FACING_TOLERANCE = math.radians(10.0)
@@ -406,19 +405,10 @@ def register(subparsers) -> None:
 
 
 def _validate(args):
-    from dwmod import STRATEGIES
     from sim.cosim import CosimConfig
-    from sim.reproduce import parse_options
+    from sim.reproduce import parse_options, parse_strategies
 
-    strategies = [s.strip() for s in args.strategy.split(",") if s.strip()]
-    unknown = [s for s in strategies if s not in STRATEGIES]
-    if not strategies or unknown:
-        raise InputError("command line", "--strategy",
-                         f"unknown strategy {unknown[0] if unknown else args.strategy!r}; "
-                         f"known: {', '.join(STRATEGIES)}")
-    repeated = [s for k, s in enumerate(strategies) if s in strategies[:k]]
-    if repeated:
-        raise InputError("command line", "--strategy", f"strategy {repeated[0]!r} given twice")
+    strategies = parse_strategies(args.strategy)
     if args.label_runs is None:
         args.label_runs = args.runs
     for name, value, low in (("--runs", args.runs, 1), ("--label-runs", args.label_runs, 1),

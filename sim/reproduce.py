@@ -30,7 +30,8 @@ from sim.scenario import Scenario, bundled_scenario_path, count_moves, load_scen
 #: The paper's figures for Scenario 2 at ε = 40 %, 1000 runs (§IV-B).
 PAPER = {"ideal_moves": 6, "binary": {"mean_moves": 10.3, "var_moves": 4.69},
          "dynamic": {"mean_moves": 6.1, "var_moves": 0.23}}
-STRATEGY_ORDER = ("binary", "dynamic", "reflex")
+#: The strategies run by default, in the order of the table.
+DEFAULT_STRATEGIES = ("binary", "dynamic", "reflex")
 SWEEP_RATES = np.round(np.arange(0.0, 0.61, 0.1), 2)
 #: Every file ``dwmod reproduce`` may write in its output folder (the last with --sweep).
 PRODUCTS = ("results.json", "moves.csv", "fig3_weights.png", "fig4_timeline.png",
@@ -44,6 +45,9 @@ def register(subparsers) -> None:
     parser.add_argument("--scenario", default=None, metavar="FILE",
                         help="scenario YAML (default: the bundled fire scenario, "
                              "data/scenarios/fire.yaml)")
+    parser.add_argument("--strategy", default=",".join(DEFAULT_STRATEGIES),
+                        help="comma-separated strategies, any registered in "
+                             "dwmod.STRATEGIES (binary,dynamic,reflex)")
     parser.add_argument("--runs", type=int, default=1000, help="runs per strategy (1000)")
     parser.add_argument("--error-rate", type=float, default=None, metavar="E",
                         help="set every expert's error rate to E in [0, 1] "
@@ -61,6 +65,23 @@ def register(subparsers) -> None:
     parser.add_argument("--batch-size", type=int, default=1000,
                         help="runs computed together; changes speed only (1000)")
     parser.set_defaults(func=run)
+
+
+def parse_strategies(text: str) -> list[str]:
+    """``"dynamic,binary"`` → ``["dynamic", "binary"]``, each registered in
+    :data:`dwmod.STRATEGIES` and given once (``--strategy`` of ``reproduce`` and ``cosim``)."""
+    from dwmod import STRATEGIES
+
+    strategies = [s.strip() for s in text.split(",") if s.strip()]
+    unknown = [s for s in strategies if s not in STRATEGIES]
+    if not strategies or unknown:
+        raise InputError("command line", "--strategy",
+                         f"unknown strategy {unknown[0] if unknown else text!r}; "
+                         f"known: {', '.join(STRATEGIES)}")
+    repeated = [s for k, s in enumerate(strategies) if s in strategies[:k]]
+    if repeated:
+        raise InputError("command line", "--strategy", f"strategy {repeated[0]!r} given twice")
+    return strategies
 
 
 def parse_options(pairs: list[str]) -> ModelConfig:
@@ -107,7 +128,7 @@ def options_help() -> str:
     return "\n".join(lines)
 
 
-def _validate(args) -> tuple[Scenario, ModelConfig]:
+def _validate(args) -> tuple[Scenario, ModelConfig, list[str]]:
     if isinstance(args.runs, bool) or args.runs < 1:
         raise InputError("command line", "--runs", f"must be >= 1, got {args.runs}")
     if args.batch_size < 1:
@@ -117,19 +138,36 @@ def _validate(args) -> tuple[Scenario, ModelConfig]:
     if args.error_rate is not None and not (0.0 <= args.error_rate <= 1.0):
         raise InputError("command line", "--error-rate",
                          f"must be in [0, 1], got {args.error_rate:g}")
+    strategies = parse_strategies(args.strategy)
     config = parse_options(args.options)
     scenario = load_scenario(args.scenario or bundled_scenario_path("fire"))
     if args.error_rate is not None:
         scenario = scenario.with_error_rate(args.error_rate)
     check_writable(args.out, files=PRODUCTS)
-    return scenario, config
+    return scenario, config, strategies
 
 
-def _run_strategies(scenario, config, seeds, batch_size, progress):
+def is_papers_scenario(scenario: Scenario) -> bool:
+    """Whether ``scenario`` is the paper's Scenario 2 (the bundled fire scenario) at the
+    label level, whatever its name, file or error rates: the same frames, field of view,
+    head, modalities, objects (azimuth, presence, labels) and ideal schedule."""
+    paper = load_scenario(bundled_scenario_path("fire"))
+    keys = ("frame_s", "n_frames", "field_of_view", "rest_azimuth", "max_speed", "modalities")
+    if any(getattr(scenario, k) != getattr(paper, k) for k in keys) \
+            or scenario.n_objects != paper.n_objects \
+            or not np.array_equal(scenario.ideal_focus, paper.ideal_focus):
+        return False
+    return all(a.azimuth == b.azimuth and a.present == b.present
+               and len(a.labels) == len(b.labels)
+               and all(np.array_equal(x, y) for x, y in zip(a.labels, b.labels))
+               for a, b in zip(scenario.objects, paper.objects))
+
+
+def _run_strategies(scenario, config, strategies, seeds, batch_size, progress):
     from sim.evaluation import summarise
     from sim.gepe import simulate
 
-    runs = simulate(scenario, STRATEGY_ORDER, seeds, config=config,
+    runs = simulate(scenario, strategies, seeds, config=config,
                     batch_size=batch_size, progress=progress)
     stats = {name: summarise(scenario, run.focus, run.yaw) for name, run in runs.items()}
     return runs, stats
@@ -139,7 +177,7 @@ def run(args) -> int:
     if args.help_options:
         print(options_help())
         return 0
-    scenario, config = _validate(args)
+    scenario, config, strategies = _validate(args)
     from tqdm import tqdm
 
     from sim import figures
@@ -147,17 +185,18 @@ def run(args) -> int:
 
     seeds = run_seeds(args.seed, args.runs)
     sweep_rates = SWEEP_RATES if args.sweep else np.array([])
-    total = scenario.n_frames * args.runs * len(STRATEGY_ORDER) * (1 + sweep_rates.size)
+    total = scenario.n_frames * args.runs * len(strategies) * (1 + sweep_rates.size)
     with tqdm(total=total, unit="frame", unit_scale=True, file=sys.stderr, leave=False,
               disable=None, desc="dwmod reproduce") as bar:
-        runs, stats = _run_strategies(scenario, config, seeds, args.batch_size, bar.update)
+        runs, stats = _run_strategies(scenario, config, strategies, seeds, args.batch_size,
+                                      bar.update)
         sweep = {name: {"mean_moves": [], "var_moves": [], "on_target_fraction": [],
                         "moves_p10": [], "moves_p90": []}
-                 for name in STRATEGY_ORDER}
+                 for name in strategies}
         for rate in sweep_rates:
             swept_runs, swept = _run_strategies(scenario.with_error_rate(float(rate)), config,
-                                                seeds, args.batch_size, bar.update)
-            for name in STRATEGY_ORDER:
+                                                strategies, seeds, args.batch_size, bar.update)
+            for name in strategies:
                 for key in ("mean_moves", "var_moves", "on_target_fraction"):
                     sweep[name][key].append(swept[name][key])
                 low, high = np.percentile(count_moves(swept_runs[name].focus), [10, 90])
@@ -179,7 +218,7 @@ def run(args) -> int:
         "model": asdict(config),
         "strategies": stats,
         # the paper's figures are for its Scenario 2 (the bundled fire scenario) at ε = 0.4
-        "paper": PAPER if scenario.name == "fire" and error_rate == 0.4 else None,
+        "paper": PAPER if error_rate == 0.4 and is_papers_scenario(scenario) else None,
     }
     if args.sweep:
         results["sweep"] = {"error_rates": sweep_rates.tolist(), "strategies": sweep}
@@ -189,9 +228,9 @@ def run(args) -> int:
     moves = {name: count_moves(run.focus) for name, run in runs.items()}
     csv_text = io.StringIO()
     writer = csv.writer(csv_text, lineterminator="\n")
-    writer.writerow(["run", *STRATEGY_ORDER])
+    writer.writerow(["run", *strategies])
     for r in range(args.runs):
-        writer.writerow([r, *(int(moves[name][r]) for name in STRATEGY_ORDER)])
+        writer.writerow([r, *(int(moves[name][r]) for name in strategies)])
 
     with OutputDir(args.out, products=PRODUCTS) as out:
         atomic_write_text(out.path("results.json"), json.dumps(results, indent=2) + "\n")
@@ -199,9 +238,11 @@ def run(args) -> int:
         atomic_write_bytes(out.path("fig3_weights.png"),
                            figures.weight_sigmoids(config.threshold))
         atomic_write_bytes(out.path("fig4_timeline.png"), figures.object_timeline(scenario))
+        # As in the paper's Fig. 5, without the reflex, which turns to every onset (unless
+        # it is the only strategy run).
+        shown = [name for name in strategies if name != "reflex"] or strategies
         atomic_write_bytes(out.path("fig5_mean_focus.png"), figures.mean_focus(
-            scenario, {name: runs[name].focus for name in ("binary", "dynamic")},
-            args.runs, rate_text))
+            scenario, {name: runs[name].focus for name in shown}, args.runs, rate_text))
         if args.sweep:
             atomic_write_bytes(out.path("sweep_moves_vs_error_rate.png"),
                                figures.moves_versus_error_rate(sweep_rates, sweep,
@@ -224,8 +265,7 @@ def format_table(results: dict, rate_text: str) -> str:
              f"{'s':>10}",
              f"{'ideal':<9}{results['ideal_moves']:>11d}{0:>11.2f}"
              f"{fmt(paper_figures.get('ideal_moves'), 'd'):>8}{'':>8}{1.0:>11.3f}{'':>10}"]
-    for name in STRATEGY_ORDER:
-        s = results["strategies"][name]
+    for name, s in results["strategies"].items():
         paper = paper_figures.get(name, {})
         lines.append(f"{name:<9}{s['mean_moves']:>11.2f}{s['var_moves']:>11.2f}"
                      f"{fmt(paper.get('mean_moves'), '.1f'):>8}"

@@ -39,6 +39,31 @@ def test_table_files_and_results(tmp_path, capsys):
     assert (out / "fig5_mean_focus.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_strategy_picks_the_rows_and_takes_a_registered_one(tmp_path, capsys, monkeypatch):
+    from dwmod import STRATEGIES
+    from dwmod.weights import DynamicStrategy
+
+    class Halved(DynamicStrategy):
+        """Eq. (9) at half the pace."""
+        name = "halved"
+
+        def weights(self, inputs):
+            return super().weights(type(inputs)(inputs.n // 2, inputs.incongruent, inputs.onset))
+
+    monkeypatch.setitem(STRATEGIES, "halved", Halved)
+    assert reproduce(tmp_path, "--runs", "8", "--strategy", "halved,dynamic") == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [line.split()[0] for line in lines[3:6]] == ["ideal", "halved", "dynamic"]
+    assert "6.1" in lines[5] and "10.3" not in lines[4]   # the paper's figure by its strategy
+    results = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert list(results["strategies"]) == ["halved", "dynamic"]
+    assert (tmp_path / "out" / "moves.csv").read_text().splitlines()[0] == "run,halved,dynamic"
+    # the same runs of dynamic as with the default strategies
+    assert reproduce(tmp_path, "--runs", "8", out="all") == 0
+    every = json.loads((tmp_path / "all" / "results.json").read_text())["strategies"]
+    assert every["dynamic"] == results["strategies"]["dynamic"]
+
+
 def test_same_seed_identical_results_whatever_the_batch_size(tmp_path, capsys):
     for out, batch in (("a", "16"), ("b", "16"), ("c", "5")):
         assert reproduce(tmp_path, "--runs", "16", "--batch-size", batch, out=out) == 0
@@ -163,8 +188,12 @@ def test_the_papers_figures_stand_beside_its_scenario_and_error_rate_only(tmp_pa
     assert lines[3].split()[:4] == ["ideal", "4", "0.00", "-"]
     assert lines[4].split()[3:5] == ["-", "-"]
     assert json.loads((tmp_path / "out" / "results.json").read_text())["paper"] is None
+    # by what the scenario is, not by its name
     renamed = write_variant(tmp_path, lambda raw: raw.update(name="kitchen"))
     assert reproduce(tmp_path, "--scenario", str(renamed), "--runs", "4") == 0
+    assert "10.3" in capsys.readouterr().out
+    moved = write_variant(tmp_path, lambda raw: raw["objects"][2].update(azimuth_deg=120))
+    assert reproduce(tmp_path, "--scenario", str(moved), "--runs", "4") == 0
     assert "10.3" not in capsys.readouterr().out
 
 
@@ -178,6 +207,8 @@ def test_a_folder_where_an_output_file_goes_is_refused_before_any_work(tmp_path,
 @pytest.mark.parametrize("args, message", [
     (["--error-rate", "1.5"], "command line: --error-rate: must be in [0, 1], got 1.5"),
     (["--runs", "0"], "command line: --runs: must be >= 1, got 0"),
+    (["--strategy", "dynamic,slow"], "command line: --strategy: unknown strategy 'slow'; known: "),
+    (["--strategy", "dynamic,dynamic"], "command line: --strategy: strategy 'dynamic' given twice"),
     (["--set", "idle=sleep"], "ModelConfig.idle must be one of 'hold', 'rest', got 'sleep'"),
     (["--set", "speed=3"], "command line: --set speed: unknown model option; known: count,"),
     (["--set", "idle"], "command line: --set: expected OPTION=VALUE, got 'idle'"),
