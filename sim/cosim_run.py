@@ -44,6 +44,7 @@ import numpy as np
 from sim.errors import InputError
 from sim.evaluation import proportion_interval
 from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
+from sim.plugins import add_plugin_argument, load_plugins, loaded
 from sim.scenario import Scenario, load_scenario
 
 #: Tolerance of "facing" an object in the co-simulation (and in its label-level twin):
@@ -379,6 +380,7 @@ def register(subparsers) -> None:
     parser.add_argument("scenario", metavar="SCENARIO", help="scenario YAML")
     parser.add_argument("--strategy", default="dynamic,binary,reflex",
                         help="comma-separated strategies (dynamic,binary,reflex)")
+    add_plugin_argument(parser)
     parser.add_argument("--error-rate", type=float, default=None, metavar="E",
                         help="ε of both label experts (default: the scenario's)")
     parser.add_argument("--seed", type=int, default=0,
@@ -408,6 +410,7 @@ def _validate(args):
     from sim.cosim import CosimConfig
     from sim.reproduce import parse_options, parse_strategies
 
+    load_plugins(args.plugins)
     strategies = parse_strategies(args.strategy)
     if args.label_runs is None:
         args.label_runs = args.runs
@@ -443,20 +446,22 @@ def _validate(args):
 _STOP = None
 
 
-def _init_worker(stop) -> None:
+def _init_worker(stop, plugins) -> None:
     """Workers are deaf to Ctrl-C and to SIGTERM, which the main process handles: it sets
-    ``stop``, and the runs under way end at their next frame (:func:`_simulate_run`)."""
+    ``stop``, and the runs under way end at their next frame (:func:`_simulate_run`).
+    They load the main process's ``plugins`` (:mod:`sim.plugins`), as they start afresh."""
     global _STOP
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_IGN)
     _STOP = stop
+    load_plugins(plugins)
 
 
 def _process_pool(workers: int, stop=None) -> futures.ProcessPoolExecutor:
     """Local worker processes, started afresh (``spawn``); ``stop`` is a
     ``multiprocessing`` event of the same context that ends their runs early."""
     return futures.ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"),
-                                       initializer=_init_worker, initargs=(stop,))
+                                       initializer=_init_worker, initargs=(stop, loaded()))
 
 
 def _collect(pending: list, results: list, bar, stop) -> None:

@@ -25,6 +25,7 @@ import numpy as np
 from dwmod import ModelConfig, __version__
 from sim.errors import InputError
 from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
+from sim.plugins import add_plugin_argument, load_plugins
 from sim.scenario import Scenario, bundled_scenario_path, count_moves, load_scenario
 
 #: The paper's figures for Scenario 2 at ε = 40 %, 1000 runs (§IV-B).
@@ -48,6 +49,7 @@ def register(subparsers) -> None:
     parser.add_argument("--strategy", default=",".join(DEFAULT_STRATEGIES),
                         help="comma-separated strategies, any registered in "
                              "dwmod.STRATEGIES (binary,dynamic,reflex)")
+    add_plugin_argument(parser)
     parser.add_argument("--runs", type=int, default=1000, help="runs per strategy (1000)")
     parser.add_argument("--error-rate", type=float, default=None, metavar="E",
                         help="set every expert's error rate to E in [0, 1] "
@@ -138,6 +140,7 @@ def _validate(args) -> tuple[Scenario, ModelConfig, list[str]]:
     if args.error_rate is not None and not (0.0 <= args.error_rate <= 1.0):
         raise InputError("command line", "--error-rate",
                          f"must be in [0, 1], got {args.error_rate:g}")
+    load_plugins(args.plugins)
     strategies = parse_strategies(args.strategy)
     config = parse_options(args.options)
     scenario = load_scenario(args.scenario or bundled_scenario_path("fire"))
