@@ -59,7 +59,8 @@ class CosimConfig:
     Attributes
     ----------
     strategy : str
-        ``dynamic``, ``binary`` or ``reflex``.
+        A name registered in :data:`dwmod.STRATEGIES` (``dynamic``, ``binary``,
+        ``reflex``, or one a user added).
     model : ModelConfig
         DWmod's options.
     error_rate : float or None
