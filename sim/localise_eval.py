@@ -79,7 +79,7 @@ from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfi
 from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
 from sim.evaluation import proportion_interval
 from sim.outputs import OutputDir, atomic_write_text
-from sim.sources import make_source
+from sim.sources import db_spl_to_pa, make_source
 from sim.suite import add_suite_arguments, check_suite_arguments, format_summary
 
 #: Source level at 1 m, dB SPL, and distance from the head, metres.
@@ -97,6 +97,24 @@ MATCH_RADIUS = float(np.deg2rad(30.0))
 AXIS_MARGIN = float(np.deg2rad(10.0))
 #: Runs of the diffuse noise alone, per SNR's noise level (the false tracks it gives).
 NOISE_ONLY_RUNS = 6
+#: A source sounds in a frame when the level it emits in the frame is at most this far
+#: below its long-term level, dB (a talker's pauses and the gaps between its syllables
+#: do not; a broadband noise always does).
+SOUNDING_MARGIN_DB = 20.0
+#: A talker starts this far into its speech, seconds (uniform; past the pause that opens
+#: it), so that a run starts at a random point of a phrase or of a pause.
+TALKER_START_S = (0.6, 2.0)
+#: Length of the talker rows' runs, seconds (two or three phrases).
+TALKER_DURATION_S = 2.0
+#: The synthesis heads of the rows, by their name in the table: fields of
+#: :class:`sim.binaural.BinauralConfig` (the expert keeps its defaults throughout).
+SYNTHESIS_HEADS = {
+    "matched": {},
+    "radius +8%": {"head_radius_m": 1.08 * bm.HEAD_RADIUS_M},
+    "Kuhn ITD": {"itd_model": "kuhn"},
+}
+#: Resamples of the bootstrap intervals of the RMS cells.
+BOOTSTRAP_RESAMPLES = 2000
 
 
 @dataclass(frozen=True)
@@ -113,6 +131,13 @@ class Trial:
         0 for a still head, +1 or -1 for one turn to the left or right.
     duration_s : float
     fs : float
+    kind : str
+        Audio class of every source (:func:`sim.sources.make_source`), ``"noise"`` or
+        ``"talking"``; a talker starts at a random point of its speech
+        (:data:`TALKER_START_S`).
+    head_radius_m, itd_model : float, str
+        The head the synthesis uses (:class:`sim.binaural.BinauralConfig`); the expert
+        inverts its default head whatever these are.
     """
 
     azimuths: tuple[float, ...]
@@ -120,6 +145,9 @@ class Trial:
     turn: int
     duration_s: float = 1.0
     fs: float = 16000.0
+    kind: str = "noise"
+    head_radius_m: float = bm.HEAD_RADIUS_M
+    itd_model: str = "woodworth"
 
 
 def head_yaw_at(t: float, turn: int) -> float:
@@ -146,18 +174,26 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
     Returns
     -------
     dict
-        ``raw_errors`` (degrees, per matched peak and frame), ``tracked_errors`` (degrees,
-        per source and frame from 0.5 s on), ``tracked_missed`` and ``tracked_total``
-        (source-frames), ``confusions`` and ``scored`` (front/back, per source at the end),
-        ``false_tracks`` (at the end; see the module docstring), ``seconds`` (wall time of
-        synthesis + localisation + tracking) and ``frames``. A trial may have no source
-        (the diffuse noise alone).
+        ``raw_errors`` (degrees, per matched peak and frame, the peaks matched to the
+        sources sounding in the frame), ``raw_sounding`` (source-frames in which the
+        source sounds, :data:`SOUNDING_MARGIN_DB`), ``tracked_errors`` (degrees, per
+        source and frame from 0.5 s on, pauses included), ``tracked_missed`` and
+        ``tracked_total`` (source-frames), ``confusions`` and ``scored`` (front/back, per
+        source at the end), ``false_tracks`` (at the end; see the module docstring),
+        ``seconds`` (wall time of synthesis + localisation + tracking) and ``frames``. A
+        trial may have no source (the diffuse noise alone).
     """
     streams = rng.spawn(len(trial.azimuths) + 1)
     level_at_head = LEVEL_DB_SPL - 20.0 * math.log10(DISTANCE_M)
-    config = BinauralConfig(fs=trial.fs, snr_db=trial.snr_db, snr_reference_db_spl=level_at_head)
+    config = BinauralConfig(fs=trial.fs, snr_db=trial.snr_db, snr_reference_db_spl=level_at_head,
+                            head_radius_m=trial.head_radius_m, itd_model=trial.itd_model)
     renderer = BinauralRenderer(len(trial.azimuths), config, streams[-1])
-    sources = [make_source("noise", trial.fs, LEVEL_DB_SPL, s) for s in streams[:-1]]
+    sources = [make_source(trial.kind, trial.fs, LEVEL_DB_SPL, s) for s in streams[:-1]]
+    if trial.kind != "noise":
+        for source, start_s in zip(sources, rng.uniform(*TALKER_START_S, len(sources))):
+            source.next_frame(int(start_s * trial.fs))
+    # a frame's mean square pressure at 1 m at which its source sounds
+    sounding_ms = db_spl_to_pa(LEVEL_DB_SPL - SOUNDING_MARGIN_DB) ** 2
     silence = np.zeros((0, config.frame_samples))
     expert = LocalisationExpert(LocaliserConfig(fs=trial.fs, frame_s=config.frame_s),
                                 TrackerConfig(frame_s=config.frame_s))
@@ -169,14 +205,14 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
     skip = 2  # the delay lines fill during the first frames
     raw_errors: list[float] = []
     tracked_errors: list[float] = []
-    missed = total = 0
+    missed = total = sounding_frames = 0
     seconds = 0.0
     frame = None
     yaw = 0.0
     for k in range(n_frames):
         t_end = (k + 1) * config.frame_s
         yaw = head_yaw_at(t_end, trial.turn)
-        mics, rotation = yaw_head_pose(yaw)
+        mics, rotation = yaw_head_pose(yaw, ear_offset_m=trial.head_radius_m)
         signals = np.stack([s.next_frame(n) for s in sources]) if sources else silence
         start = time.perf_counter()
         ears = renderer.render_frame(signals, positions, mics, rotation)
@@ -185,8 +221,12 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
         if k < skip:
             continue
         truth = _lateral(azimuths, head_yaw_at(t_end - config.frame_s / 2, trial.turn))
+        sounding = np.mean(signals * signals, axis=1) >= sounding_ms
+        if not sounding.all():
+            truth = truth[sounding]
+        sounding_frames += truth.size
         estimated = frame.estimate.lateral
-        if estimated.size:
+        if estimated.size and truth.size:
             cost = np.abs(estimated[:, None] - truth[None, :])
             rows, cols = linear_sum_assignment(cost)
             raw_errors.extend(np.rad2deg(cost[rows, cols]).tolist())
@@ -212,9 +252,10 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
                                                          np.abs(bm.wrap_angle(estimates - mirror))))]
                 if abs(bm.wrap_angle(nearest - mirror)) < abs(bm.wrap_angle(nearest - azimuth)):
                     confusions += 1
-    return {"raw_errors": raw_errors, "tracked_errors": tracked_errors, "tracked_missed": missed,
-            "tracked_total": total, "confusions": confusions, "scored": scored,
-            "false_tracks": false_tracks, "seconds": seconds, "frames": n_frames}
+    return {"raw_errors": raw_errors, "raw_sounding": sounding_frames,
+            "tracked_errors": tracked_errors, "tracked_missed": missed, "tracked_total": total,
+            "confusions": confusions, "scored": scored, "false_tracks": false_tracks,
+            "seconds": seconds, "frames": n_frames}
 
 
 def _match_tracks(tracks, azimuths: np.ndarray) -> tuple[list[float], int]:

@@ -30,6 +30,33 @@ def test_the_noise_alone_is_scored_for_its_false_tracks():
     assert result["false_tracks"] >= 1
 
 
+def test_a_mismatched_synthesis_head_gives_a_larger_lateral_error():
+    # the same trial (source 60° off the median plane, 20 dB, still head), synthesised
+    # with the head the expert inverts and with two others; the expert keeps its own
+    errors = {}
+    for name, head in localise_eval.SYNTHESIS_HEADS.items():
+        trial = localise_eval.Trial((np.deg2rad(60.0),), 20.0, 0, 0.8, **head)
+        errors[name] = localise_eval._rms(localise_eval.run_trial(trial, np.random.default_rng(3))
+                                          ["raw_errors"])
+    assert errors["matched"] < 1.0
+    # an 8 % larger head: an ITD 8 % larger, read as a source a few degrees farther out
+    assert errors["radius +8%"] > errors["matched"] + 2.0
+    # Kuhn's low-frequency ITD is up to 1.5 times Woodworth's
+    assert errors["Kuhn ITD"] > errors["radius +8%"]
+
+
+def test_a_talker_is_scored_raw_while_it_sounds_and_tracked_through_its_pauses():
+    trial = localise_eval.Trial((np.deg2rad(40.0),), 20.0, 1, 2.0, kind="talking")
+    result = localise_eval.run_trial(trial, np.random.default_rng(0))
+    scored_frames = result["frames"] - 2
+    # the talker's pauses and gaps: frames in which it does not sound are not scored raw
+    assert 0 < result["raw_sounding"] < scored_frames
+    assert 0 < len(result["raw_errors"]) <= result["raw_sounding"]
+    # tracked: every frame from 0.5 s counts, and the track is kept through the pauses
+    assert result["tracked_total"] == round((2.0 - localise_eval.TRACK_FROM_S) / 0.02) + 1
+    assert result["tracked_missed"] == 0
+
+
 def test_head_turn_profile():
     assert localise_eval.head_yaw_at(0.1, 1) == 0.0
     assert localise_eval.head_yaw_at(0.3, -1) == pytest.approx(-np.deg2rad(10.0))
