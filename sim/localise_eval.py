@@ -284,6 +284,49 @@ def _rms(values) -> float:
     return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
 
 
+def bootstrap_rms_interval(sum_squares, counts, rng: np.random.Generator,
+                           resamples: int = BOOTSTRAP_RESAMPLES,
+                           confidence: float = 0.95) -> list[float] | None:
+    """Percentile bootstrap interval of an RMS pooled over runs, resampling whole runs.
+
+    The frames of one run share its source, noise and track, so they are not independent:
+    each resample draws as many runs as there are, with replacement, and pools their
+    errors, ``sqrt(sum of squares / count)``.
+
+    Parameters
+    ----------
+    sum_squares, counts : array_like
+        Per run, the sum of the squared errors and how many errors, shape ``(R,)``.
+    rng : np.random.Generator
+        The resamples' stream (the interval is the same for the same stream).
+    resamples : int
+    confidence : float
+        In (0, 1).
+
+    Returns
+    -------
+    list[float] or None
+        ``[low, high]``, or ``None`` when no run has an error. Resamples that draw only runs
+        without errors are left out.
+    """
+    sum_squares = np.asarray(sum_squares, dtype=float)
+    counts = np.asarray(counts, dtype=float)
+    if sum_squares.shape != counts.shape or sum_squares.ndim != 1:
+        raise ValueError("sum_squares and counts must be arrays of one value per run, "
+                         f"got shapes {sum_squares.shape} and {counts.shape}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    if not counts.sum() > 0:
+        return None
+    picks = rng.integers(0, counts.size, size=(resamples, counts.size))
+    total = counts[picks].sum(axis=1)
+    kept = total > 0
+    rms = np.sqrt(sum_squares[picks].sum(axis=1)[kept] / total[kept])
+    tail = 50.0 * (1.0 - confidence)
+    low, high = np.percentile(rms, [tail, 100.0 - tail])
+    return [float(low), float(high)]
+
+
 def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
     """Run the whole sweep; return the table rows and the headline numbers.
 

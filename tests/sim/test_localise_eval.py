@@ -57,6 +57,29 @@ def test_a_talker_is_scored_raw_while_it_sounds_and_tracked_through_its_pauses()
     assert result["tracked_missed"] == 0
 
 
+def test_the_bootstrap_resamples_whole_runs():
+    rng = np.random.default_rng
+    # two runs of 100 errors each, one of 1° and one of 10°: a resample draws both runs
+    # (RMS 7.1°), the first twice (1°) or the second twice (10°), a quarter of the time
+    # each; resampling frames instead would give an interval close around 7.1°
+    sums, counts = [100 * 1.0, 100 * 100.0], [100, 100]
+    low, high = localise_eval.bootstrap_rms_interval(sums, counts, rng(0))
+    assert (low, high) == (pytest.approx(1.0), pytest.approx(10.0))
+    # several runs: it holds the point estimate, and one seed gives one interval
+    errors = [rng(k).normal(0.0, 1.0 + k, 50) for k in range(8)]
+    sums = [float(np.sum(e**2)) for e in errors]
+    counts = [e.size for e in errors]
+    point = localise_eval._rms(np.concatenate(errors))
+    interval = localise_eval.bootstrap_rms_interval(sums, counts, rng(1))
+    assert interval[0] < point < interval[1]
+    assert interval == localise_eval.bootstrap_rms_interval(sums, counts, rng(1))
+    assert interval != localise_eval.bootstrap_rms_interval(sums, counts, rng(2))
+    # no errors at all (a source never found): no interval
+    assert localise_eval.bootstrap_rms_interval([0.0, 0.0], [0, 0], rng(0)) is None
+    with pytest.raises(ValueError, match="one value per run"):
+        localise_eval.bootstrap_rms_interval([1.0, 2.0], [1], rng(0))
+
+
 def test_head_turn_profile():
     assert localise_eval.head_yaw_at(0.1, 1) == 0.0
     assert localise_eval.head_yaw_at(0.3, -1) == pytest.approx(-np.deg2rad(10.0))
