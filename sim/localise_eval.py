@@ -11,6 +11,18 @@ Renders short anechoic runs with :class:`sim.binaural.BinauralRenderer` and feed
 - a still head versus a head that makes one 20 degree turn (left or right, alternately, at
   100 degrees/s, starting 0.2 s into the run),
 
+and, as further rows of the same table (same azimuths; 90 degree steps from -165 with
+``--quick``),
+
+- speech-like sources (:class:`sim.sources.Talking`): one talker and three talkers at 10
+  and 20 dB, still head and turn, 2 s runs (1 s with ``--quick``), each talker starting at
+  a random point 0.6-2 s into its speech (:data:`TALKER_START_S`), so that a run may open
+  in a phrase, a gap or a pause;
+- a synthesis head other than the one the expert inverts (:data:`SYNTHESIS_HEADS`; the
+  expert keeps its defaults): a head 8 % larger (``head_radius_m = 1.08 x 0.0875 m``) and
+  Kuhn's low-frequency ITD instead of Woodworth's, one broadband source at 0 and 20 dB
+  (20 dB only with ``--quick``), still head and turn;
+
 and scores raw per-frame lateral angles (matched to the true ones) and tracked world
 azimuths (from 0.5 s on). It prints a table and writes, through :class:`sim.outputs.OutputDir`,
 ``localisation.json`` (headline numbers and the full table), ``error_vs_azimuth.png`` and
@@ -18,10 +30,19 @@ azimuths (from 0.5 s on). It prints a table and writes, through :class:`sim.outp
 
 Definitions
 -----------
-- *Lateral error*: ``|theta_est - theta_true|`` of each matched GCC-PHAT peak, degrees.
+- *Lateral error*: ``|theta_est - theta_true|`` of each GCC-PHAT peak matched to a source
+  that sounds in the frame (Hungarian assignment), degrees. A source sounds when it emits
+  within 20 dB of its long-term level in the frame (:data:`SOUNDING_MARGIN_DB`): a
+  broadband noise always does; a talker's pauses and the gaps between its syllables are
+  not scored raw, and a peak in them (of the diffuse noise) is matched to no source.
+  *Peaks* (``raw_peak_fraction``): the share of the sounding source-frames given a
+  matched peak.
 - *Tracked error*: ``|wrap(azimuth_track - azimuth_true)|`` of the track matched to each
   source (Hungarian assignment), degrees; a source with no track within 30 degrees counts as
-  missed, not as an error.
+  missed, not as an error. Every frame from 0.5 s on is scored, a talker's pauses
+  included: the tracker keeps a track through a silence (``TrackerConfig.max_silence_s``),
+  so a talker is *found* in a pause when the track it left is within 30 degrees, and a
+  talker not heard yet is missed.
 - *Front/back confusion*: at the end of the run, the source's track is nearer the mirror
   image of the source about the head's interaural axis than the source itself. Sources
   within 10 degrees of the axis (mirror within 20 degrees) are left out. A track that no
@@ -36,6 +57,10 @@ Definitions
   level): GCC-PHAT is level-invariant, and stationary noise is not heard as silence (the
   level gate learns a noise floor only from a change of level), so the noise gives
   tracks of its own.
+- *Intervals of the RMS cells* (``raw_lateral_rms_ci95``, ``tracked_rms_ci95``): 95 %
+  percentile bootstrap over the row's runs (:func:`bootstrap_rms_interval`; whole runs
+  are resampled, as the frames of a run are correlated), 2000 resamples from a stream of
+  the suite's seed: the same for the same ``--seed``.
 
 Summary keys of ``localisation.json`` (each a cell of the table, or a mean of cells):
 
@@ -48,10 +73,25 @@ Summary keys of ``localisation.json`` (each a cell of the table, or a mean of ce
 - ``three_sources_snr10_rms_deg``, ``three_sources_snr10_found``: tracked RMS and found
   fraction of three sources at 10 dB with the turn; ``..._raw_lateral_rms_deg``: their
   raw lateral RMS with a still head;
+- ``talker_snr20_static_rms_deg``: raw lateral RMS of one talker at 20 dB with a still
+  head; ``talker_snr20_turn_tracked_rms_deg``, ``talker_snr20_turn_found``: its tracked
+  RMS and found fraction with the turn;
+- ``three_talkers_snr10_turn_tracked_rms_deg``, ``three_talkers_snr10_turn_found``:
+  tracked RMS and found fraction of three talkers at 10 dB with the turn;
+- ``mismatch_radius_snr20_static_rms_deg``, ``mismatch_kuhn_snr20_static_rms_deg``: raw
+  lateral RMS of one broadband source at 20 dB with a still head, synthesised with the
+  8 % larger head and with Kuhn's ITD (compare ``single_source_snr20_rms_deg``);
+  ``mismatch_radius_snr20_turn_tracked_rms_deg``,
+  ``mismatch_kuhn_snr20_turn_tracked_rms_deg``: their tracked RMS with the turn;
 - ``track_survives_2s_silence``: one case (40°, 20 dB, still head; :func:`silence_survival`);
 - ``ms_per_frame``, ``ms_per_frame_three_sources``: wall time of synthesis, localisation
-  and tracking per 20 ms frame over all the trials and over those with three sources
-  (one BLAS thread; the machine's load shows in it).
+  and tracking per 20 ms frame over the broadband grid's trials (matched head) and over
+  those with three sources (one BLAS thread; the machine's load shows in it).
+
+Besides the table, ``localisation.json`` has the raw RMS per azimuth of one broadband
+source with a still head (``raw_rms_by_azimuth_deg``, per SNR, at ``azimuths_deg``) and
+the same at 20 dB for each mismatched head (``mismatch_raw_rms_by_azimuth_deg``, at
+``mismatch_azimuths_deg``).
 
 What the figures are: the synthesis (:mod:`sim.binaural`) and the localisation expert
 share one head model (spherical head, Woodworth ITD, Brown & Duda shadow), so the errors
@@ -68,6 +108,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import textwrap
 import time
 from dataclasses import dataclass
 
@@ -327,77 +368,166 @@ def bootstrap_rms_interval(sum_squares, counts, rng: np.random.Generator,
     return [float(low), float(high)]
 
 
+@dataclass(frozen=True)
+class Condition:
+    """One row of the table: the condition its runs share.
+
+    Attributes
+    ----------
+    sources : int
+        Simultaneous sources (the first at the row's azimuth, the others at random ones).
+    snr_db : float
+    turn : bool
+        One head turn (alternately left and right) or a still head.
+    kind : str
+        Audio class of the sources, ``"noise"`` or ``"talking"``.
+    synthesis : str
+        The synthesis head, a key of :data:`SYNTHESIS_HEADS`.
+    """
+
+    sources: int
+    snr_db: float
+    turn: bool
+    kind: str = "noise"
+    synthesis: str = "matched"
+
+
+def conditions(quick: bool) -> tuple[list[Condition], list[Condition]]:
+    """The rows of the suite: the broadband grid, then the talker and head-mismatch rows."""
+    snrs = (0.0, 10.0, 20.0) if quick else (0.0, 10.0, 20.0, 40.0)
+    counts = (1, 3) if quick else (1, 2, 3)
+    grid = [Condition(c, snr, turn) for c in counts for snr in snrs for turn in (False, True)]
+    talkers = [Condition(c, snr, turn, "talking") for c in (1, 3) for snr in (10.0, 20.0)
+               for turn in (False, True)]
+    mismatch_snrs = (20.0,) if quick else (0.0, 20.0)
+    heads = [Condition(1, snr, turn, "noise", head) for head in SYNTHESIS_HEADS if head != "matched"
+             for snr in mismatch_snrs for turn in (False, True)]
+    return grid, talkers + heads
+
+
+def _run_row(condition: Condition, azimuths_deg: np.ndarray, duration: float, seeds,
+             progress) -> tuple[dict, dict]:
+    """Run one row's trials (one per azimuth, each from the next of ``seeds``)."""
+    raw, tracked, errors_by_azimuth = [], [], []
+    raw_runs, tracked_runs = [], []  # per run: sum of squares, count
+    missed = tracked_total = sounding = confusions = scored = false_tracks = 0
+    seconds = 0.0
+    frames = 0
+    head = SYNTHESIS_HEADS[condition.synthesis]
+    for i, az_deg in enumerate(azimuths_deg):
+        rng = np.random.default_rng(next(seeds))
+        first = float(np.deg2rad(az_deg))
+        azimuths = (first, *_other_azimuths(first, condition.sources - 1, rng))
+        direction = (1 if i % 2 == 0 else -1) if condition.turn else 0
+        result = run_trial(Trial(azimuths, condition.snr_db, direction, duration,
+                                 kind=condition.kind, **head), rng)
+        raw += result["raw_errors"]
+        tracked += result["tracked_errors"]
+        for errors, runs in ((result["raw_errors"], raw_runs),
+                             (result["tracked_errors"], tracked_runs)):
+            values = np.asarray(errors, dtype=float)
+            runs.append((float(np.sum(values**2)), values.size))
+        sounding += result["raw_sounding"]
+        missed += result["tracked_missed"]
+        tracked_total += result["tracked_total"]
+        confusions += result["confusions"]
+        scored += result["scored"]
+        false_tracks += result["false_tracks"]
+        errors_by_azimuth.append(_rms(result["raw_errors"]))
+        seconds += result["seconds"]
+        frames += result["frames"]
+        progress()
+    row = {
+        "sources": condition.sources, "snr_db": condition.snr_db,
+        "head": "turn" if condition.turn else "static",
+        "kind": condition.kind, "synthesis": condition.synthesis,
+        "raw_lateral_rms_deg": _rms(raw),
+        "raw_lateral_p95_deg": float(np.percentile(raw, 95)) if raw else math.nan,
+        "raw_peak_fraction": len(raw) / sounding if sounding else math.nan,
+        "tracked_rms_deg": _rms(tracked),
+        "tracked_found": 1.0 - missed / tracked_total if tracked_total else math.nan,
+        "front_back_confusion": confusions / scored if scored else math.nan,
+        "front_back_scored": scored,
+        "front_back_confusion_ci95": proportion_interval(confusions, scored) if scored else None,
+        "false_tracks_per_run": false_tracks / azimuths_deg.size,
+        "runs": int(azimuths_deg.size),
+        "duration_s": duration,
+    }
+    details = {"raw_runs": raw_runs, "tracked_runs": tracked_runs,
+               "errors_by_azimuth": errors_by_azimuth, "seconds": seconds, "frames": frames}
+    return row, details
+
+
 def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
     """Run the whole sweep; return the table rows and the headline numbers.
 
     Parameters
     ----------
     quick : bool
-        30 degree azimuth steps, SNR 0/10/20 dB, 1 and 3 sources, 0.8 s runs.
+        30 degree azimuth steps, SNR 0/10/20 dB, 1 and 3 sources, 0.8 s runs; the talker
+        and head-mismatch rows at 90 degree steps (-165, -75, 15 and 105 degrees), 1 s
+        talker runs, and the mismatched heads at 20 dB only.
     seed : int
-        Seed of the whole suite (one ``SeedSequence``, spawned per trial).
+        Seed of the whole suite (one ``SeedSequence``, spawned per trial: the grid's trials,
+        then the diffuse noise's, then the talker and mismatch rows', then one stream per
+        row for its bootstrap intervals).
     progress : callable, optional
         Called with ``(done, total)`` after each trial.
 
     Returns
     -------
     dict
-        ``{"rows": [...], "summary": {...}, "per_azimuth": {...}}``.
+        ``{"rows": [...], "summary": {...}, "per_azimuth": {...}, "azimuths_deg": [...],
+        "mismatch_per_azimuth": {...}, "mismatch_azimuths_deg": [...]}``.
     """
     step_deg = 30 if quick else 5
     snrs = (0.0, 10.0, 20.0) if quick else (0.0, 10.0, 20.0, 40.0)
-    counts = (1, 3) if quick else (1, 2, 3)
     duration = 0.8 if quick else 1.0
+    talker_duration = 1.0 if quick else TALKER_DURATION_S
     azimuths_deg = np.arange(-180, 180, step_deg)
-    conditions = [(c, snr, turn) for c in counts for snr in snrs for turn in (False, True)]
-    total = len(conditions) * azimuths_deg.size
+    extra_azimuths_deg = np.arange(-165, 180, 90) if quick else azimuths_deg
+    grid, extra = conditions(quick)
+    total = len(grid) * azimuths_deg.size
+    total_extra = len(extra) * extra_azimuths_deg.size
     root = np.random.SeedSequence(seed)
     trial_seeds = iter(root.spawn(total))
     noise_seeds = iter(root.spawn(NOISE_ONLY_RUNS * len(snrs)))  # after the sweep's
+    extra_seeds = iter(root.spawn(total_extra))  # after the noise's
+    bootstrap_seeds = root.spawn(len(grid) + len(extra))
     rows = []
     per_azimuth: dict[str, list] = {}
+    mismatch_per_azimuth: dict[str, list] = {}
     seconds = frames = 0.0
     seconds_three = frames_three = 0.0
     done = 0
-    for count, snr, turn in conditions:
-        raw, tracked, errors_by_azimuth = [], [], []
-        missed = tracked_total = confusions = scored = false_tracks = 0
-        for i, az_deg in enumerate(azimuths_deg):
-            rng = np.random.default_rng(next(trial_seeds))
-            first = float(np.deg2rad(az_deg))
-            azimuths = (first, *_other_azimuths(first, count - 1, rng))
-            direction = (1 if i % 2 == 0 else -1) if turn else 0
-            result = run_trial(Trial(azimuths, snr, direction, duration), rng)
-            raw += result["raw_errors"]
-            tracked += result["tracked_errors"]
-            missed += result["tracked_missed"]
-            tracked_total += result["tracked_total"]
-            confusions += result["confusions"]
-            scored += result["scored"]
-            false_tracks += result["false_tracks"]
-            errors_by_azimuth.append(_rms(result["raw_errors"]))
-            seconds += result["seconds"]
-            frames += result["frames"]
-            if count == 3:
-                seconds_three += result["seconds"]
-                frames_three += result["frames"]
-            done += 1
-            if progress is not None:
-                progress(done, total)
-        rows.append({
-            "sources": count, "snr_db": snr, "head": "turn" if turn else "static",
-            "raw_lateral_rms_deg": _rms(raw),
-            "raw_lateral_p95_deg": float(np.percentile(raw, 95)) if raw else math.nan,
-            "tracked_rms_deg": _rms(tracked),
-            "tracked_found": 1.0 - missed / tracked_total if tracked_total else math.nan,
-            "front_back_confusion": confusions / scored if scored else math.nan,
-            "front_back_scored": scored,
-            "front_back_confusion_ci95": proportion_interval(confusions, scored) if scored else None,
-            "false_tracks_per_run": false_tracks / azimuths_deg.size,
-            "runs": int(azimuths_deg.size),
-        })
-        if count == 1 and not turn:
-            per_azimuth[f"snr{snr:g}"] = errors_by_azimuth
+
+    def advance():
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total + total_extra)
+
+    for index, condition in enumerate(grid + extra):
+        is_grid = index < len(grid)
+        row, details = _run_row(condition, azimuths_deg if is_grid else extra_azimuths_deg,
+                                duration if condition.kind == "noise" else talker_duration,
+                                trial_seeds if is_grid else extra_seeds, advance)
+        bootstrap = np.random.default_rng(bootstrap_seeds[index])
+        for key, runs in (("raw_lateral_rms_ci95", details["raw_runs"]),
+                          ("tracked_rms_ci95", details["tracked_runs"])):
+            sums, counts = np.array(runs, dtype=float).reshape(-1, 2).T
+            row[key] = bootstrap_rms_interval(sums, counts, bootstrap)
+        rows.append(row)
+        if is_grid:
+            seconds += details["seconds"]
+            frames += details["frames"]
+            if condition.sources == 3:
+                seconds_three += details["seconds"]
+                frames_three += details["frames"]
+            if condition.sources == 1 and not condition.turn:
+                per_azimuth[f"snr{condition.snr_db:g}"] = details["errors_by_azimuth"]
+        elif condition.synthesis != "matched" and condition.snr_db == 20.0 and not condition.turn:
+            mismatch_per_azimuth[condition.synthesis] = details["errors_by_azimuth"]
 
     noise_only = {}
     for snr in snrs:
@@ -406,14 +536,16 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
                         for _ in range(NOISE_ONLY_RUNS)]
         noise_only[f"snr{snr:g}"] = round(float(np.mean(false_tracks)), 3)
 
-    def pick(count, snr, head, key):
+    def pick(count, snr, head, key, kind="noise", synthesis="matched"):
         for row in rows:
-            if row["sources"] == count and row["snr_db"] == snr and row["head"] == head:
+            if (row["sources"], row["snr_db"], row["head"], row["kind"], row["synthesis"]) == \
+                    (count, snr, head, kind, synthesis):
                 return row[key]
         return math.nan
 
     def confusion(head):
-        values = [r["front_back_confusion"] for r in rows if r["sources"] == 1 and r["head"] == head]
+        values = [r["front_back_confusion"] for r in rows if r["sources"] == 1 and r["head"] == head
+                  and r["kind"] == "noise" and r["synthesis"] == "matched"]
         return float(np.mean(values))
 
     summary = {
@@ -425,6 +557,20 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
         "three_sources_snr10_rms_deg": pick(3, 10.0, "turn", "tracked_rms_deg"),
         "three_sources_snr10_found": pick(3, 10.0, "turn", "tracked_found"),
         "three_sources_snr10_raw_lateral_rms_deg": pick(3, 10.0, "static", "raw_lateral_rms_deg"),
+        "talker_snr20_static_rms_deg": pick(1, 20.0, "static", "raw_lateral_rms_deg", "talking"),
+        "talker_snr20_turn_tracked_rms_deg": pick(1, 20.0, "turn", "tracked_rms_deg", "talking"),
+        "talker_snr20_turn_found": pick(1, 20.0, "turn", "tracked_found", "talking"),
+        "three_talkers_snr10_turn_tracked_rms_deg": pick(3, 10.0, "turn", "tracked_rms_deg",
+                                                         "talking"),
+        "three_talkers_snr10_turn_found": pick(3, 10.0, "turn", "tracked_found", "talking"),
+        "mismatch_radius_snr20_static_rms_deg": pick(1, 20.0, "static", "raw_lateral_rms_deg",
+                                                     synthesis="radius +8%"),
+        "mismatch_kuhn_snr20_static_rms_deg": pick(1, 20.0, "static", "raw_lateral_rms_deg",
+                                                   synthesis="Kuhn ITD"),
+        "mismatch_radius_snr20_turn_tracked_rms_deg": pick(1, 20.0, "turn", "tracked_rms_deg",
+                                                           synthesis="radius +8%"),
+        "mismatch_kuhn_snr20_turn_tracked_rms_deg": pick(1, 20.0, "turn", "tracked_rms_deg",
+                                                         synthesis="Kuhn ITD"),
         "noise_only_false_tracks_per_run": noise_only,
         "track_survives_2s_silence": silence_survival(),
         "ms_per_frame": 1e3 * seconds / frames,
@@ -434,7 +580,8 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
         "seed": seed,
     }
     return {"summary": summary, "rows": rows, "per_azimuth": per_azimuth,
-            "azimuths_deg": azimuths_deg.tolist()}
+            "azimuths_deg": azimuths_deg.tolist(), "mismatch_per_azimuth": mismatch_per_azimuth,
+            "mismatch_azimuths_deg": extra_azimuths_deg.tolist()}
 
 
 def silence_survival(fs: float = 16000.0, seed: int = 0) -> bool:
@@ -470,24 +617,35 @@ def silence_survival(fs: float = 16000.0, seed: int = 0) -> bool:
 
 
 def format_table(rows: list[dict]) -> str:
-    """The table as fixed-width text."""
-    header = (f"{'sources':>7} {'SNR dB':>6} {'head':>6} {'raw lat RMS':>11} {'raw p95':>8} "
-              f"{'tracked RMS':>11} {'found':>6} {'front/back':>10} {'n':>4} {'false/run':>9}")
+    """The table as fixed-width text, a rule between groups of rows of another source kind
+    or synthesis head."""
+    header = (f"{'sources':>7} {'SNR dB':>6} {'head':>6} {'kind':>7} {'synthesis':>10} "
+              f"{'raw lat RMS':>11} {'raw p95':>8} {'peaks':>6} {'tracked RMS':>11} {'found':>6} "
+              f"{'front/back':>10} {'n':>4} {'false/run':>9}")
     lines = [header, "-" * len(header)]
+    group = None
     for r in rows:
-        lines.append(f"{r['sources']:>7d} {r['snr_db']:>6.0f} {r['head']:>6} "
+        if group is not None and (r["kind"], r["synthesis"]) != group:
+            lines.append("-" * len(header))
+        group = (r["kind"], r["synthesis"])
+        lines.append(f"{r['sources']:>7d} {r['snr_db']:>6.0f} {r['head']:>6} {r['kind']:>7} "
+                     f"{r['synthesis']:>10} "
                      f"{r['raw_lateral_rms_deg']:>10.2f}° {r['raw_lateral_p95_deg']:>7.2f}° "
+                     f"{r['raw_peak_fraction']:>6.1%} "
                      f"{r['tracked_rms_deg']:>10.2f}° {r['tracked_found']:>6.1%} "
                      f"{r['front_back_confusion']:>10.1%} {r['front_back_scored']:>4d} "
                      f"{r['false_tracks_per_run']:>9.2f}")
-    lines.append("raw lat RMS, raw p95: lateral error of the matched GCC-PHAT peaks, per "
-                 "frame; tracked RMS: of the track matched to each source, from 0.5 s;")
-    lines.append("found: sources with a track within 30°; front/back: tracks nearer the "
-                 "source's mirror image than the source at the end of the run, of n sources "
-                 "(with a still head, the share behind it);")
-    lines.append("false/run: tracks 30° from every source and mirror image at the end of a "
-                 "run. One head model for synthesis and localisation (matched), broadband "
-                 "noise sources, anechoic")
+    lines += textwrap.wrap(
+        "raw lat RMS, raw p95: lateral error of the GCC-PHAT peaks matched to the sources that "
+        "sound in each frame; peaks: the share of those source-frames given a peak (a talker's "
+        "pauses and the gaps between its syllables are not scored raw). tracked RMS, found: the "
+        "track matched to each source in every frame from 0.5 s, pauses included (the tracker "
+        "keeps a track through a pause); a source is found when a track is within 30°. "
+        "front/back: tracks nearer the source's mirror image than the source at the end of the "
+        "run, of n sources (with a still head, the share behind it). false/run: tracks 30° from "
+        "every source and mirror image at the end of a run. synthesis: the head the ear signals "
+        "are made with (the expert inverts the matched one throughout). Anechoic; the RMS cells' "
+        "95 % intervals are in localisation.json.", width=len(header))
     return "\n".join(lines)
 
 
@@ -539,9 +697,10 @@ def register(subparsers) -> None:
         description=__doc__.split("\n\n")[0])
     add_suite_arguments(parser, "runs/localise-eval",
                         "coarse sweep that runs in a few seconds: 30° azimuth steps, SNR "
-                        "0/10/20 dB, 1 and 3 sources, 0.8 s runs (the full sweep: 5°, "
-                        "0-40 dB, 1-3 sources, 1 s), so its figures differ from the full "
-                        "sweep's")
+                        "0/10/20 dB, 1 and 3 sources, 0.8 s runs, and the talker and "
+                        "mismatched-head rows at 4 azimuths, 1 s talker runs (the full "
+                        "sweep: 5°, 0-40 dB, 1-3 sources, 1 s, 2 s talker runs), so its "
+                        "figures differ from the full sweep's")
     parser.set_defaults(func=main)
 
 
@@ -565,7 +724,11 @@ def main(args: argparse.Namespace) -> int:
         atomic_write_text(out.path("localisation.json"),
                           json.dumps({**result["summary"], "table": result["rows"],
                                       "raw_rms_by_azimuth_deg": result["per_azimuth"],
-                                      "azimuths_deg": result["azimuths_deg"]}, indent=2) + "\n")
+                                      "azimuths_deg": result["azimuths_deg"],
+                                      "mismatch_raw_rms_by_azimuth_deg":
+                                          result["mismatch_per_azimuth"],
+                                      "mismatch_azimuths_deg": result["mismatch_azimuths_deg"]},
+                                     indent=2) + "\n")
         _plot(result, out)
     print(format_table(result["rows"]))
     print()

@@ -12,6 +12,12 @@ from sim.errors import InputError
 KEYS = {"single_source_snr20_rms_deg", "single_source_snr0_rms_deg",
         "front_back_confusion_static", "front_back_confusion_with_turn",
         "three_sources_snr10_rms_deg", "ms_per_frame"}
+#: The summary keys of the talker and head-mismatch rows.
+NEW_KEYS = {"talker_snr20_static_rms_deg", "talker_snr20_turn_tracked_rms_deg",
+            "talker_snr20_turn_found", "three_talkers_snr10_turn_tracked_rms_deg",
+            "three_talkers_snr10_turn_found", "mismatch_radius_snr20_static_rms_deg",
+            "mismatch_kuhn_snr20_static_rms_deg", "mismatch_radius_snr20_turn_tracked_rms_deg",
+            "mismatch_kuhn_snr20_turn_tracked_rms_deg"}
 
 
 def test_one_trial_is_scored():
@@ -80,6 +86,18 @@ def test_the_bootstrap_resamples_whole_runs():
         localise_eval.bootstrap_rms_interval([1.0, 2.0], [1], rng(0))
 
 
+def test_the_grid_comes_first_and_is_the_sweep():
+    grid, extra = localise_eval.conditions(quick=False)
+    assert len(grid) == 3 * 4 * 2 and {c.kind for c in grid} == {"noise"}
+    assert {c.synthesis for c in grid} == {"matched"}
+    assert grid[0] == localise_eval.Condition(1, 0.0, False)
+    talkers = [c for c in extra if c.kind == "talking"]
+    assert {(c.sources, c.snr_db, c.turn) for c in talkers} == {
+        (n, snr, turn) for n in (1, 3) for snr in (10.0, 20.0) for turn in (False, True)}
+    heads = {(c.synthesis, c.snr_db) for c in extra if c.synthesis != "matched"}
+    assert heads == {(h, snr) for h in ("radius +8%", "Kuhn ITD") for snr in (0.0, 20.0)}
+
+
 def test_head_turn_profile():
     assert localise_eval.head_yaw_at(0.1, 1) == 0.0
     assert localise_eval.head_yaw_at(0.3, -1) == pytest.approx(-np.deg2rad(10.0))
@@ -99,7 +117,9 @@ def test_quick_suite_writes_its_files_and_meets_the_goals(tmp_path, capsys):
     args = _args(tmp_path / "eval")
     assert args.func(args) == 0
     data = json.loads((tmp_path / "eval" / "localisation.json").read_text())
-    assert KEYS <= set(data) and data["table"]
+    assert KEYS | NEW_KEYS <= set(data) and data["table"]
+    for key in NEW_KEYS:
+        assert np.isfinite(data[key]), key
     assert (tmp_path / "eval" / "error_vs_azimuth.png").stat().st_size > 0
     assert (tmp_path / "eval" / "front_back_confusion.png").stat().st_size > 0
     assert data["single_source_snr20_rms_deg"] <= 2.0
@@ -107,12 +127,26 @@ def test_quick_suite_writes_its_files_and_meets_the_goals(tmp_path, capsys):
     assert data["front_back_confusion_static"] >= 0.3
     assert data["track_survives_2s_silence"] is True
     assert set(data["noise_only_false_tracks_per_run"]) == {"snr0", "snr10", "snr20"}
+    # a mismatched head does worse than the matched one (the same 20 dB, still head)
+    assert data["mismatch_radius_snr20_static_rms_deg"] > 2 * data["single_source_snr20_rms_deg"]
+    assert data["mismatch_kuhn_snr20_static_rms_deg"] > 2 * data["single_source_snr20_rms_deg"]
+    kinds = {(row["kind"], row["synthesis"]): row["runs"] for row in data["table"]}
+    assert kinds == {("noise", "matched"): 12, ("talking", "matched"): 4,
+                     ("noise", "radius +8%"): 4, ("noise", "Kuhn ITD"): 4}
+    assert data["mismatch_azimuths_deg"] == [-165, -75, 15, 105]
+    assert set(data["mismatch_raw_rms_by_azimuth_deg"]) == {"radius +8%", "Kuhn ITD"}
     for row in data["table"]:
         low, high = row["front_back_confusion_ci95"]
         assert low <= row["front_back_confusion"] <= high and row["front_back_scored"] > 0
-        assert row["false_tracks_per_run"] >= 0 and row["runs"] == 12
+        assert row["false_tracks_per_run"] >= 0
+        for key in ("raw_lateral_rms", "tracked_rms"):
+            low, high = row[f"{key}_ci95"]
+            assert low <= row[f"{key}_deg"] <= high, (row, key)
+        assert 0.0 < row["raw_peak_fraction"] <= 1.0
     printed = capsys.readouterr().out
-    assert "front/back" in printed and "false/run" in printed
+    assert "front/back" in printed and "false/run" in printed and "radius +8%" in printed
+    table = printed.split("\n\n")[0]
+    assert max(len(line) for line in table.splitlines()) <= 120
 
 
 def test_bad_seed_is_an_input_error(tmp_path):
