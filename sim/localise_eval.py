@@ -25,7 +25,8 @@ and, as further rows of the same table (same azimuths; 90 degree steps from -165
 
 and scores raw per-frame lateral angles (matched to the true ones) and tracked world
 azimuths (from 0.5 s on). It prints a table and writes, through :class:`sim.outputs.OutputDir`,
-``localisation.json`` (headline numbers and the full table), ``error_vs_azimuth.png`` and
+``localisation.json`` (headline numbers and the full table), ``error_vs_azimuth.png`` (with
+the mismatched heads' error against azimuth beside the matched one's) and
 ``front_back_confusion.png``.
 
 Definitions
@@ -649,6 +650,16 @@ def format_table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def _group_label(row: dict) -> str:
+    """A bar group's label in the front/back figure."""
+    if row["kind"] == "talking":
+        what = "1 talker" if row["sources"] == 1 else f"{row['sources']} talkers"
+    else:
+        what = f"{row['sources']} src"
+    label = f"{what}\n{row['snr_db']:g} dB"
+    return label if row["synthesis"] == "matched" else f"{label}\n{row['synthesis']}"
+
+
 def _plot(result: dict, out: OutputDir) -> None:
     import matplotlib
     matplotlib.use("Agg")
@@ -657,31 +668,43 @@ def _plot(result: dict, out: OutputDir) -> None:
     from sim.figures import plain_log_ticks
 
     azimuths = np.asarray(result["azimuths_deg"])
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax, right) = plt.subplots(1, 2, figsize=(11, 4.5))
     for label, errors in result["per_azimuth"].items():
         ax.plot(azimuths, errors, marker=".", label=label.replace("snr", "SNR ") + " dB")
     ax.set_xlabel("source azimuth (degrees, +90 = left)")
     ax.set_ylabel("raw lateral RMS error (degrees)")
-    ax.set_title("One broadband source, per-frame GCC-PHAT")
+    ax.set_title("One broadband source, still head, matched head")
     ax.set_yscale("log")
     plain_log_ticks(ax.yaxis)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=4, fontsize=8)  # off the lines
+    # the synthesis head against the one the expert inverts, 20 dB (linear: a head whose
+    # ITD reaches the expert's largest on the axis is placed there exactly, error 0)
+    if "snr20" in result["per_azimuth"]:
+        right.plot(azimuths, result["per_azimuth"]["snr20"], marker=".", label="matched")
+    for label, errors in result["mismatch_per_azimuth"].items():
+        right.plot(result["mismatch_azimuths_deg"], errors, marker=".", label=label)
+    right.set_xlabel("source azimuth (degrees, +90 = left)")
+    right.set_ylabel("raw lateral RMS error (degrees)")
+    right.set_title("Synthesis head vs the expert's, 20 dB, still head")
+    right.grid(True, alpha=0.3)
+    right.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, fontsize=8)
     fig.tight_layout()
     fig.savefig(out.path("error_vs_azimuth.png"), dpi=120)
     plt.close(fig)
 
     rows = result["rows"]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    labels = sorted({(r["sources"], r["snr_db"]) for r in rows})
+    labels = list(dict.fromkeys(_group_label(r) for r in rows))
+    fig, ax = plt.subplots(figsize=(max(7.0, 0.75 * len(labels) + 2.0), 4.5))
     x = np.arange(len(labels))
     for offset, head in ((-0.2, "static"), (0.2, "turn")):
-        values = [next(r["front_back_confusion"] for r in rows
-                       if (r["sources"], r["snr_db"]) == lab and r["head"] == head) for lab in labels]
+        values = [next((r["front_back_confusion"] for r in rows
+                        if _group_label(r) == lab and r["head"] == head), math.nan)
+                  for lab in labels]
         bars = ax.bar(x + offset, np.asarray(values) * 100, width=0.4,
                       label="still head" if head == "static" else "one 20° turn")
-        ax.bar_label(bars, fmt="%.1f", fontsize=8)  # a 0 shows as 0, not as a missing bar
-    ax.set_xticks(x, [f"{s} src\n{snr:g} dB" for s, snr in labels])
+        ax.bar_label(bars, fmt="%.0f", fontsize=7)  # a 0 shows as 0, not as a missing bar
+    ax.set_xticks(x, labels, fontsize=8)
     ax.set_ylabel("front/back confusions (%)")
     ax.set_title("Front/back confusion of tracked azimuths")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))   # off the bars' labels
