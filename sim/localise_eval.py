@@ -17,7 +17,7 @@ and, as further rows of the same table (same azimuths; 90 degree steps from -165
 - speech-like sources (:class:`sim.sources.Talking`): one talker and three talkers at 10
   and 20 dB, still head and turn, 2 s runs (1 s with ``--quick``), each talker starting at
   a random point 0.6-2 s into its speech (:data:`TALKER_START_S`), so that a run may open
-  in a phrase, a gap or a pause;
+  in a phrase, a gap or a pause (the SNR is that of its long-term level, pauses included);
 - a synthesis head other than the one the expert inverts (:data:`SYNTHESIS_HEADS`; the
   expert keeps its defaults): a head 8 % larger (``head_radius_m = 1.08 x 0.0875 m``) and
   Kuhn's low-frequency ITD instead of Woodworth's, one broadband source at 0 and 20 dB
@@ -94,11 +94,26 @@ source with a still head (``raw_rms_by_azimuth_deg``, per SNR, at ``azimuths_deg
 the same at 20 dB for each mismatched head (``mismatch_raw_rms_by_azimuth_deg``, at
 ``mismatch_azimuths_deg``).
 
-What the figures are: the synthesis (:mod:`sim.binaural`) and the localisation expert
-share one head model (spherical head, Woodworth ITD, Brown & Duda shadow), so the errors
-are those of a matched model in an anechoic room with broadband noise sources; a
-mismatched head (another radius, another ITD model) or speech-like sources, whose
-pauses and harmonics give a talker several tracks, do worse.
+What the figures are: in the grid's rows the synthesis (:mod:`sim.binaural`) and the
+localisation expert share one head model (spherical head, Woodworth ITD, Brown & Duda
+shadow), so their errors are those of a matched model in an anechoic room with broadband
+noise sources. The further rows measure what that leaves out (full sweep, ``dwmod
+localise-eval``, seed 0, 16 kHz):
+
+- *Mismatched head*. A head 8 % larger gives ITDs 8 % larger, which the expert reads as a
+  source farther from the median plane: one broadband source at 20 dB with a still head,
+  5.0° raw lateral RMS against 0.26° matched, 3.8-9.7° per azimuth at 45-85° of lateral
+  angle against 0.17-0.48°; 5.1° tracked with the turn. Kuhn's ITD, up to 1.5 times
+  Woodworth's, gives 17.7° raw (10-30° at 45-85°: from 59° on it exceeds the expert's
+  largest ITD and the source is placed on the axis), 17.1° tracked. At 0 dB the bias
+  still outweighs the noise (5.0° and 17.0° raw).
+- *Talkers*. One talker at 20 dB: 10.2° raw lateral RMS with a still head (p95 19°; 96 %
+  of the frames it sounds in give a peak); with the turn, found in 85 % of the frames
+  from 0.5 s, tracked to 10.1° RMS, 34 % on the wrong side at the end (no broadband
+  source at 20 dB is) and 1.1 false tracks per run. Three talkers at 10 dB with the turn: 75 %
+  found, 10.7° tracked RMS. In one run read frame by frame (a talker at 40°, 20 dB), the
+  voiced syllables gave low GCC-PHAT peaks (0.2-0.35) up to 17° off the source, the
+  fricative onsets high ones (0.5-0.75) on it.
 
 The head is a pure-geometry yaw-only head at the origin (:func:`sim.binaural.yaw_head_pose`);
 the co-simulation passes the PyBullet poses to the same synthesis API.
