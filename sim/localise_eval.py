@@ -11,17 +11,39 @@ Renders short anechoic runs with :class:`sim.binaural.BinauralRenderer` and feed
 - a still head versus a head that makes one 20 degree turn (left or right, alternately, at
   100 degrees/s, starting 0.2 s into the run),
 
+and, as further rows of the same table (same azimuths; 90 degree steps from -165 with
+``--quick``),
+
+- speech-like sources (:class:`sim.sources.Talking`): one talker and three talkers at 10
+  and 20 dB, still head and turn, 2 s runs (1 s with ``--quick``), each talker starting at
+  a random point 0.6-2 s into its speech (:data:`TALKER_START_S`), so that a run may open
+  in a phrase, a gap or a pause (the SNR is that of its long-term level, pauses included);
+- a synthesis head other than the one the expert inverts (:data:`SYNTHESIS_HEADS`; the
+  expert keeps its defaults): a head 8 % larger (``head_radius_m = 1.08 x 0.0875 m``) and
+  Kuhn's low-frequency ITD instead of Woodworth's, one broadband source at 0 and 20 dB
+  (20 dB only with ``--quick``), still head and turn;
+
 and scores raw per-frame lateral angles (matched to the true ones) and tracked world
 azimuths (from 0.5 s on). It prints a table and writes, through :class:`sim.outputs.OutputDir`,
-``localisation.json`` (headline numbers and the full table), ``error_vs_azimuth.png`` and
+``localisation.json`` (headline numbers and the full table), ``error_vs_azimuth.png`` (with
+the mismatched heads' error against azimuth beside the matched one's) and
 ``front_back_confusion.png``.
 
 Definitions
 -----------
-- *Lateral error*: ``|theta_est - theta_true|`` of each matched GCC-PHAT peak, degrees.
+- *Lateral error*: ``|theta_est - theta_true|`` of each GCC-PHAT peak matched to a source
+  that sounds in the frame (Hungarian assignment), degrees. A source sounds when it emits
+  within 20 dB of its long-term level in the frame (:data:`SOUNDING_MARGIN_DB`): a
+  broadband noise always does; a talker's pauses and the gaps between its syllables are
+  not scored raw, and a peak in them (of the diffuse noise) is matched to no source.
+  *Peaks* (``raw_peak_fraction``): the share of the sounding source-frames given a
+  matched peak.
 - *Tracked error*: ``|wrap(azimuth_track - azimuth_true)|`` of the track matched to each
   source (Hungarian assignment), degrees; a source with no track within 30 degrees counts as
-  missed, not as an error.
+  missed, not as an error. Every frame from 0.5 s on is scored, a talker's pauses
+  included: the tracker keeps a track through a silence (``TrackerConfig.max_silence_s``),
+  so a talker is *found* in a pause when the track it left is within 30 degrees, and a
+  talker not heard yet is missed.
 - *Front/back confusion*: at the end of the run, the source's track is nearer the mirror
   image of the source about the head's interaural axis than the source itself. Sources
   within 10 degrees of the axis (mirror within 20 degrees) are left out. A track that no
@@ -36,6 +58,10 @@ Definitions
   level): GCC-PHAT is level-invariant, and stationary noise is not heard as silence (the
   level gate learns a noise floor only from a change of level), so the noise gives
   tracks of its own.
+- *Intervals of the RMS cells* (``raw_lateral_rms_ci95``, ``tracked_rms_ci95``): 95 %
+  percentile bootstrap over the row's runs (:func:`bootstrap_rms_interval`; whole runs
+  are resampled, as the frames of a run are correlated), 2000 resamples from a stream of
+  the suite's seed: the same for the same ``--seed``.
 
 Summary keys of ``localisation.json`` (each a cell of the table, or a mean of cells):
 
@@ -48,16 +74,46 @@ Summary keys of ``localisation.json`` (each a cell of the table, or a mean of ce
 - ``three_sources_snr10_rms_deg``, ``three_sources_snr10_found``: tracked RMS and found
   fraction of three sources at 10 dB with the turn; ``..._raw_lateral_rms_deg``: their
   raw lateral RMS with a still head;
+- ``talker_snr20_static_rms_deg``: raw lateral RMS of one talker at 20 dB with a still
+  head; ``talker_snr20_turn_tracked_rms_deg``, ``talker_snr20_turn_found``: its tracked
+  RMS and found fraction with the turn;
+- ``three_talkers_snr10_turn_tracked_rms_deg``, ``three_talkers_snr10_turn_found``:
+  tracked RMS and found fraction of three talkers at 10 dB with the turn;
+- ``mismatch_radius_snr20_static_rms_deg``, ``mismatch_kuhn_snr20_static_rms_deg``: raw
+  lateral RMS of one broadband source at 20 dB with a still head, synthesised with the
+  8 % larger head and with Kuhn's ITD (compare ``single_source_snr20_rms_deg``);
+  ``mismatch_radius_snr20_turn_tracked_rms_deg``,
+  ``mismatch_kuhn_snr20_turn_tracked_rms_deg``: their tracked RMS with the turn;
 - ``track_survives_2s_silence``: one case (40°, 20 dB, still head; :func:`silence_survival`);
 - ``ms_per_frame``, ``ms_per_frame_three_sources``: wall time of synthesis, localisation
-  and tracking per 20 ms frame over all the trials and over those with three sources
-  (one BLAS thread; the machine's load shows in it).
+  and tracking per 20 ms frame over the broadband grid's trials (matched head) and over
+  those with three sources (one BLAS thread; the machine's load shows in it).
 
-What the figures are: the synthesis (:mod:`sim.binaural`) and the localisation expert
-share one head model (spherical head, Woodworth ITD, Brown & Duda shadow), so the errors
-are those of a matched model in an anechoic room with broadband noise sources; a
-mismatched head (another radius, another ITD model) or speech-like sources, whose
-pauses and harmonics give a talker several tracks, do worse.
+Besides the table, ``localisation.json`` has the raw RMS per azimuth of one broadband
+source with a still head (``raw_rms_by_azimuth_deg``, per SNR, at ``azimuths_deg``) and
+the same at 20 dB for each mismatched head (``mismatch_raw_rms_by_azimuth_deg``, at
+``mismatch_azimuths_deg``).
+
+What the figures are: in the grid's rows the synthesis (:mod:`sim.binaural`) and the
+localisation expert share one head model (spherical head, Woodworth ITD, Brown & Duda
+shadow), so their errors are those of a matched model in an anechoic room with broadband
+noise sources. The further rows measure what that leaves out (full sweep, ``dwmod
+localise-eval``, seed 0, 16 kHz):
+
+- *Mismatched head*. A head 8 % larger gives ITDs 8 % larger, which the expert reads as a
+  source farther from the median plane: one broadband source at 20 dB with a still head,
+  5.0° raw lateral RMS against 0.26° matched, 3.8-9.7° per azimuth at 45-85° of lateral
+  angle against 0.17-0.48°; 5.1° tracked with the turn. Kuhn's ITD, up to 1.5 times
+  Woodworth's, gives 17.7° raw (10-30° at 45-85°: from 59° on it exceeds the expert's
+  largest ITD and the source is placed on the axis), 17.1° tracked. At 0 dB the bias
+  still outweighs the noise (5.0° and 17.0° raw).
+- *Talkers*. One talker at 20 dB: 10.2° raw lateral RMS with a still head (p95 19°; 96 %
+  of the frames it sounds in give a peak); with the turn, found in 85 % of the frames
+  from 0.5 s, tracked to 10.1° RMS, 34 % on the wrong side at the end (no broadband
+  source at 20 dB is) and 1.1 false tracks per run. Three talkers at 10 dB with the turn: 75 %
+  found, 10.7° tracked RMS. In one run read frame by frame (a talker at 40°, 20 dB), the
+  voiced syllables gave low GCC-PHAT peaks (0.2-0.35) up to 17° off the source, the
+  fricative onsets high ones (0.5-0.75) on it.
 
 The head is a pure-geometry yaw-only head at the origin (:func:`sim.binaural.yaw_head_pose`);
 the co-simulation passes the PyBullet poses to the same synthesis API.
@@ -68,6 +124,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import textwrap
 import time
 from dataclasses import dataclass
 
@@ -79,7 +136,7 @@ from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfi
 from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
 from sim.evaluation import proportion_interval
 from sim.outputs import OutputDir, atomic_write_text
-from sim.sources import make_source
+from sim.sources import db_spl_to_pa, make_source
 from sim.suite import add_suite_arguments, check_suite_arguments, format_summary
 
 #: Source level at 1 m, dB SPL, and distance from the head, metres.
@@ -97,6 +154,24 @@ MATCH_RADIUS = float(np.deg2rad(30.0))
 AXIS_MARGIN = float(np.deg2rad(10.0))
 #: Runs of the diffuse noise alone, per SNR's noise level (the false tracks it gives).
 NOISE_ONLY_RUNS = 6
+#: A source sounds in a frame when the level it emits in the frame is at most this far
+#: below its long-term level, dB (a talker's pauses and the gaps between its syllables
+#: do not; a broadband noise always does).
+SOUNDING_MARGIN_DB = 20.0
+#: A talker starts this far into its speech, seconds (uniform; past the pause that opens
+#: it), so that a run starts at a random point of a phrase or of a pause.
+TALKER_START_S = (0.6, 2.0)
+#: Length of the talker rows' runs, seconds (two or three phrases).
+TALKER_DURATION_S = 2.0
+#: The synthesis heads of the rows, by their name in the table: fields of
+#: :class:`sim.binaural.BinauralConfig` (the expert keeps its defaults throughout).
+SYNTHESIS_HEADS = {
+    "matched": {},
+    "radius +8%": {"head_radius_m": 1.08 * bm.HEAD_RADIUS_M},
+    "Kuhn ITD": {"itd_model": "kuhn"},
+}
+#: Resamples of the bootstrap intervals of the RMS cells.
+BOOTSTRAP_RESAMPLES = 2000
 
 
 @dataclass(frozen=True)
@@ -113,6 +188,13 @@ class Trial:
         0 for a still head, +1 or -1 for one turn to the left or right.
     duration_s : float
     fs : float
+    kind : str
+        Audio class of every source (:func:`sim.sources.make_source`), ``"noise"`` or
+        ``"talking"``; a talker starts at a random point of its speech
+        (:data:`TALKER_START_S`).
+    head_radius_m, itd_model : float, str
+        The head the synthesis uses (:class:`sim.binaural.BinauralConfig`); the expert
+        inverts its default head whatever these are.
     """
 
     azimuths: tuple[float, ...]
@@ -120,6 +202,9 @@ class Trial:
     turn: int
     duration_s: float = 1.0
     fs: float = 16000.0
+    kind: str = "noise"
+    head_radius_m: float = bm.HEAD_RADIUS_M
+    itd_model: str = "woodworth"
 
 
 def head_yaw_at(t: float, turn: int) -> float:
@@ -146,18 +231,26 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
     Returns
     -------
     dict
-        ``raw_errors`` (degrees, per matched peak and frame), ``tracked_errors`` (degrees,
-        per source and frame from 0.5 s on), ``tracked_missed`` and ``tracked_total``
-        (source-frames), ``confusions`` and ``scored`` (front/back, per source at the end),
-        ``false_tracks`` (at the end; see the module docstring), ``seconds`` (wall time of
-        synthesis + localisation + tracking) and ``frames``. A trial may have no source
-        (the diffuse noise alone).
+        ``raw_errors`` (degrees, per matched peak and frame, the peaks matched to the
+        sources sounding in the frame), ``raw_sounding`` (source-frames in which the
+        source sounds, :data:`SOUNDING_MARGIN_DB`), ``tracked_errors`` (degrees, per
+        source and frame from 0.5 s on, pauses included), ``tracked_missed`` and
+        ``tracked_total`` (source-frames), ``confusions`` and ``scored`` (front/back, per
+        source at the end), ``false_tracks`` (at the end; see the module docstring),
+        ``seconds`` (wall time of synthesis + localisation + tracking) and ``frames``. A
+        trial may have no source (the diffuse noise alone).
     """
     streams = rng.spawn(len(trial.azimuths) + 1)
     level_at_head = LEVEL_DB_SPL - 20.0 * math.log10(DISTANCE_M)
-    config = BinauralConfig(fs=trial.fs, snr_db=trial.snr_db, snr_reference_db_spl=level_at_head)
+    config = BinauralConfig(fs=trial.fs, snr_db=trial.snr_db, snr_reference_db_spl=level_at_head,
+                            head_radius_m=trial.head_radius_m, itd_model=trial.itd_model)
     renderer = BinauralRenderer(len(trial.azimuths), config, streams[-1])
-    sources = [make_source("noise", trial.fs, LEVEL_DB_SPL, s) for s in streams[:-1]]
+    sources = [make_source(trial.kind, trial.fs, LEVEL_DB_SPL, s) for s in streams[:-1]]
+    if trial.kind != "noise":
+        for source, start_s in zip(sources, rng.uniform(*TALKER_START_S, len(sources))):
+            source.next_frame(int(start_s * trial.fs))
+    # a frame's mean square pressure at 1 m at which its source sounds
+    sounding_ms = db_spl_to_pa(LEVEL_DB_SPL - SOUNDING_MARGIN_DB) ** 2
     silence = np.zeros((0, config.frame_samples))
     expert = LocalisationExpert(LocaliserConfig(fs=trial.fs, frame_s=config.frame_s),
                                 TrackerConfig(frame_s=config.frame_s))
@@ -169,14 +262,14 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
     skip = 2  # the delay lines fill during the first frames
     raw_errors: list[float] = []
     tracked_errors: list[float] = []
-    missed = total = 0
+    missed = total = sounding_frames = 0
     seconds = 0.0
     frame = None
     yaw = 0.0
     for k in range(n_frames):
         t_end = (k + 1) * config.frame_s
         yaw = head_yaw_at(t_end, trial.turn)
-        mics, rotation = yaw_head_pose(yaw)
+        mics, rotation = yaw_head_pose(yaw, ear_offset_m=trial.head_radius_m)
         signals = np.stack([s.next_frame(n) for s in sources]) if sources else silence
         start = time.perf_counter()
         ears = renderer.render_frame(signals, positions, mics, rotation)
@@ -185,8 +278,12 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
         if k < skip:
             continue
         truth = _lateral(azimuths, head_yaw_at(t_end - config.frame_s / 2, trial.turn))
+        sounding = np.mean(signals * signals, axis=1) >= sounding_ms
+        if not sounding.all():
+            truth = truth[sounding]
+        sounding_frames += truth.size
         estimated = frame.estimate.lateral
-        if estimated.size:
+        if estimated.size and truth.size:
             cost = np.abs(estimated[:, None] - truth[None, :])
             rows, cols = linear_sum_assignment(cost)
             raw_errors.extend(np.rad2deg(cost[rows, cols]).tolist())
@@ -212,9 +309,10 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
                                                          np.abs(bm.wrap_angle(estimates - mirror))))]
                 if abs(bm.wrap_angle(nearest - mirror)) < abs(bm.wrap_angle(nearest - azimuth)):
                     confusions += 1
-    return {"raw_errors": raw_errors, "tracked_errors": tracked_errors, "tracked_missed": missed,
-            "tracked_total": total, "confusions": confusions, "scored": scored,
-            "false_tracks": false_tracks, "seconds": seconds, "frames": n_frames}
+    return {"raw_errors": raw_errors, "raw_sounding": sounding_frames,
+            "tracked_errors": tracked_errors, "tracked_missed": missed, "tracked_total": total,
+            "confusions": confusions, "scored": scored, "false_tracks": false_tracks,
+            "seconds": seconds, "frames": n_frames}
 
 
 def _match_tracks(tracks, azimuths: np.ndarray) -> tuple[list[float], int]:
@@ -243,77 +341,209 @@ def _rms(values) -> float:
     return float(np.sqrt(np.mean(values**2))) if values.size else math.nan
 
 
+def bootstrap_rms_interval(sum_squares, counts, rng: np.random.Generator,
+                           resamples: int = BOOTSTRAP_RESAMPLES,
+                           confidence: float = 0.95) -> list[float] | None:
+    """Percentile bootstrap interval of an RMS pooled over runs, resampling whole runs.
+
+    The frames of one run share its source, noise and track, so they are not independent:
+    each resample draws as many runs as there are, with replacement, and pools their
+    errors, ``sqrt(sum of squares / count)``.
+
+    Parameters
+    ----------
+    sum_squares, counts : array_like
+        Per run, the sum of the squared errors and how many errors, shape ``(R,)``.
+    rng : np.random.Generator
+        The resamples' stream (the interval is the same for the same stream).
+    resamples : int
+    confidence : float
+        In (0, 1).
+
+    Returns
+    -------
+    list[float] or None
+        ``[low, high]``, or ``None`` when no run has an error. Resamples that draw only runs
+        without errors are left out.
+    """
+    sum_squares = np.asarray(sum_squares, dtype=float)
+    counts = np.asarray(counts, dtype=float)
+    if sum_squares.shape != counts.shape or sum_squares.ndim != 1:
+        raise ValueError("sum_squares and counts must be arrays of one value per run, "
+                         f"got shapes {sum_squares.shape} and {counts.shape}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    if not counts.sum() > 0:
+        return None
+    picks = rng.integers(0, counts.size, size=(resamples, counts.size))
+    total = counts[picks].sum(axis=1)
+    kept = total > 0
+    rms = np.sqrt(sum_squares[picks].sum(axis=1)[kept] / total[kept])
+    tail = 50.0 * (1.0 - confidence)
+    low, high = np.percentile(rms, [tail, 100.0 - tail])
+    return [float(low), float(high)]
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One row of the table: the condition its runs share.
+
+    Attributes
+    ----------
+    sources : int
+        Simultaneous sources (the first at the row's azimuth, the others at random ones).
+    snr_db : float
+    turn : bool
+        One head turn (alternately left and right) or a still head.
+    kind : str
+        Audio class of the sources, ``"noise"`` or ``"talking"``.
+    synthesis : str
+        The synthesis head, a key of :data:`SYNTHESIS_HEADS`.
+    """
+
+    sources: int
+    snr_db: float
+    turn: bool
+    kind: str = "noise"
+    synthesis: str = "matched"
+
+
+def conditions(quick: bool) -> tuple[list[Condition], list[Condition]]:
+    """The rows of the suite: the broadband grid, then the talker and head-mismatch rows."""
+    snrs = (0.0, 10.0, 20.0) if quick else (0.0, 10.0, 20.0, 40.0)
+    counts = (1, 3) if quick else (1, 2, 3)
+    grid = [Condition(c, snr, turn) for c in counts for snr in snrs for turn in (False, True)]
+    talkers = [Condition(c, snr, turn, "talking") for c in (1, 3) for snr in (10.0, 20.0)
+               for turn in (False, True)]
+    mismatch_snrs = (20.0,) if quick else (0.0, 20.0)
+    heads = [Condition(1, snr, turn, "noise", head) for head in SYNTHESIS_HEADS if head != "matched"
+             for snr in mismatch_snrs for turn in (False, True)]
+    return grid, talkers + heads
+
+
+def _run_row(condition: Condition, azimuths_deg: np.ndarray, duration: float, seeds,
+             progress) -> tuple[dict, dict]:
+    """Run one row's trials (one per azimuth, each from the next of ``seeds``)."""
+    raw, tracked, errors_by_azimuth = [], [], []
+    raw_runs, tracked_runs = [], []  # per run: sum of squares, count
+    missed = tracked_total = sounding = confusions = scored = false_tracks = 0
+    seconds = 0.0
+    frames = 0
+    head = SYNTHESIS_HEADS[condition.synthesis]
+    for i, az_deg in enumerate(azimuths_deg):
+        rng = np.random.default_rng(next(seeds))
+        first = float(np.deg2rad(az_deg))
+        azimuths = (first, *_other_azimuths(first, condition.sources - 1, rng))
+        direction = (1 if i % 2 == 0 else -1) if condition.turn else 0
+        result = run_trial(Trial(azimuths, condition.snr_db, direction, duration,
+                                 kind=condition.kind, **head), rng)
+        raw += result["raw_errors"]
+        tracked += result["tracked_errors"]
+        for errors, runs in ((result["raw_errors"], raw_runs),
+                             (result["tracked_errors"], tracked_runs)):
+            values = np.asarray(errors, dtype=float)
+            runs.append((float(np.sum(values**2)), values.size))
+        sounding += result["raw_sounding"]
+        missed += result["tracked_missed"]
+        tracked_total += result["tracked_total"]
+        confusions += result["confusions"]
+        scored += result["scored"]
+        false_tracks += result["false_tracks"]
+        errors_by_azimuth.append(_rms(result["raw_errors"]))
+        seconds += result["seconds"]
+        frames += result["frames"]
+        progress()
+    row = {
+        "sources": condition.sources, "snr_db": condition.snr_db,
+        "head": "turn" if condition.turn else "static",
+        "kind": condition.kind, "synthesis": condition.synthesis,
+        "raw_lateral_rms_deg": _rms(raw),
+        "raw_lateral_p95_deg": float(np.percentile(raw, 95)) if raw else math.nan,
+        "raw_peak_fraction": len(raw) / sounding if sounding else math.nan,
+        "tracked_rms_deg": _rms(tracked),
+        "tracked_found": 1.0 - missed / tracked_total if tracked_total else math.nan,
+        "front_back_confusion": confusions / scored if scored else math.nan,
+        "front_back_scored": scored,
+        "front_back_confusion_ci95": proportion_interval(confusions, scored) if scored else None,
+        "false_tracks_per_run": false_tracks / azimuths_deg.size,
+        "runs": int(azimuths_deg.size),
+        "duration_s": duration,
+    }
+    details = {"raw_runs": raw_runs, "tracked_runs": tracked_runs,
+               "errors_by_azimuth": errors_by_azimuth, "seconds": seconds, "frames": frames}
+    return row, details
+
+
 def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
     """Run the whole sweep; return the table rows and the headline numbers.
 
     Parameters
     ----------
     quick : bool
-        30 degree azimuth steps, SNR 0/10/20 dB, 1 and 3 sources, 0.8 s runs.
+        30 degree azimuth steps, SNR 0/10/20 dB, 1 and 3 sources, 0.8 s runs; the talker
+        and head-mismatch rows at 90 degree steps (-165, -75, 15 and 105 degrees), 1 s
+        talker runs, and the mismatched heads at 20 dB only.
     seed : int
-        Seed of the whole suite (one ``SeedSequence``, spawned per trial).
+        Seed of the whole suite (one ``SeedSequence``, spawned per trial: the grid's trials,
+        then the diffuse noise's, then the talker and mismatch rows', then one stream per
+        row for its bootstrap intervals).
     progress : callable, optional
         Called with ``(done, total)`` after each trial.
 
     Returns
     -------
     dict
-        ``{"rows": [...], "summary": {...}, "per_azimuth": {...}}``.
+        ``{"rows": [...], "summary": {...}, "per_azimuth": {...}, "azimuths_deg": [...],
+        "mismatch_per_azimuth": {...}, "mismatch_azimuths_deg": [...]}``.
     """
     step_deg = 30 if quick else 5
     snrs = (0.0, 10.0, 20.0) if quick else (0.0, 10.0, 20.0, 40.0)
-    counts = (1, 3) if quick else (1, 2, 3)
     duration = 0.8 if quick else 1.0
+    talker_duration = 1.0 if quick else TALKER_DURATION_S
     azimuths_deg = np.arange(-180, 180, step_deg)
-    conditions = [(c, snr, turn) for c in counts for snr in snrs for turn in (False, True)]
-    total = len(conditions) * azimuths_deg.size
+    extra_azimuths_deg = np.arange(-165, 180, 90) if quick else azimuths_deg
+    grid, extra = conditions(quick)
+    total = len(grid) * azimuths_deg.size
+    total_extra = len(extra) * extra_azimuths_deg.size
     root = np.random.SeedSequence(seed)
     trial_seeds = iter(root.spawn(total))
     noise_seeds = iter(root.spawn(NOISE_ONLY_RUNS * len(snrs)))  # after the sweep's
+    extra_seeds = iter(root.spawn(total_extra))  # after the noise's
+    bootstrap_seeds = root.spawn(len(grid) + len(extra))
     rows = []
     per_azimuth: dict[str, list] = {}
+    mismatch_per_azimuth: dict[str, list] = {}
     seconds = frames = 0.0
     seconds_three = frames_three = 0.0
     done = 0
-    for count, snr, turn in conditions:
-        raw, tracked, errors_by_azimuth = [], [], []
-        missed = tracked_total = confusions = scored = false_tracks = 0
-        for i, az_deg in enumerate(azimuths_deg):
-            rng = np.random.default_rng(next(trial_seeds))
-            first = float(np.deg2rad(az_deg))
-            azimuths = (first, *_other_azimuths(first, count - 1, rng))
-            direction = (1 if i % 2 == 0 else -1) if turn else 0
-            result = run_trial(Trial(azimuths, snr, direction, duration), rng)
-            raw += result["raw_errors"]
-            tracked += result["tracked_errors"]
-            missed += result["tracked_missed"]
-            tracked_total += result["tracked_total"]
-            confusions += result["confusions"]
-            scored += result["scored"]
-            false_tracks += result["false_tracks"]
-            errors_by_azimuth.append(_rms(result["raw_errors"]))
-            seconds += result["seconds"]
-            frames += result["frames"]
-            if count == 3:
-                seconds_three += result["seconds"]
-                frames_three += result["frames"]
-            done += 1
-            if progress is not None:
-                progress(done, total)
-        rows.append({
-            "sources": count, "snr_db": snr, "head": "turn" if turn else "static",
-            "raw_lateral_rms_deg": _rms(raw),
-            "raw_lateral_p95_deg": float(np.percentile(raw, 95)) if raw else math.nan,
-            "tracked_rms_deg": _rms(tracked),
-            "tracked_found": 1.0 - missed / tracked_total if tracked_total else math.nan,
-            "front_back_confusion": confusions / scored if scored else math.nan,
-            "front_back_scored": scored,
-            "front_back_confusion_ci95": proportion_interval(confusions, scored) if scored else None,
-            "false_tracks_per_run": false_tracks / azimuths_deg.size,
-            "runs": int(azimuths_deg.size),
-        })
-        if count == 1 and not turn:
-            per_azimuth[f"snr{snr:g}"] = errors_by_azimuth
+
+    def advance():
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(done, total + total_extra)
+
+    for index, condition in enumerate(grid + extra):
+        is_grid = index < len(grid)
+        row, details = _run_row(condition, azimuths_deg if is_grid else extra_azimuths_deg,
+                                duration if condition.kind == "noise" else talker_duration,
+                                trial_seeds if is_grid else extra_seeds, advance)
+        bootstrap = np.random.default_rng(bootstrap_seeds[index])
+        for key, runs in (("raw_lateral_rms_ci95", details["raw_runs"]),
+                          ("tracked_rms_ci95", details["tracked_runs"])):
+            sums, counts = np.array(runs, dtype=float).reshape(-1, 2).T
+            row[key] = bootstrap_rms_interval(sums, counts, bootstrap)
+        rows.append(row)
+        if is_grid:
+            seconds += details["seconds"]
+            frames += details["frames"]
+            if condition.sources == 3:
+                seconds_three += details["seconds"]
+                frames_three += details["frames"]
+            if condition.sources == 1 and not condition.turn:
+                per_azimuth[f"snr{condition.snr_db:g}"] = details["errors_by_azimuth"]
+        elif condition.synthesis != "matched" and condition.snr_db == 20.0 and not condition.turn:
+            mismatch_per_azimuth[condition.synthesis] = details["errors_by_azimuth"]
 
     noise_only = {}
     for snr in snrs:
@@ -322,14 +552,16 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
                         for _ in range(NOISE_ONLY_RUNS)]
         noise_only[f"snr{snr:g}"] = round(float(np.mean(false_tracks)), 3)
 
-    def pick(count, snr, head, key):
+    def pick(count, snr, head, key, kind="noise", synthesis="matched"):
         for row in rows:
-            if row["sources"] == count and row["snr_db"] == snr and row["head"] == head:
+            if (row["sources"], row["snr_db"], row["head"], row["kind"], row["synthesis"]) == \
+                    (count, snr, head, kind, synthesis):
                 return row[key]
         return math.nan
 
     def confusion(head):
-        values = [r["front_back_confusion"] for r in rows if r["sources"] == 1 and r["head"] == head]
+        values = [r["front_back_confusion"] for r in rows if r["sources"] == 1 and r["head"] == head
+                  and r["kind"] == "noise" and r["synthesis"] == "matched"]
         return float(np.mean(values))
 
     summary = {
@@ -341,6 +573,20 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
         "three_sources_snr10_rms_deg": pick(3, 10.0, "turn", "tracked_rms_deg"),
         "three_sources_snr10_found": pick(3, 10.0, "turn", "tracked_found"),
         "three_sources_snr10_raw_lateral_rms_deg": pick(3, 10.0, "static", "raw_lateral_rms_deg"),
+        "talker_snr20_static_rms_deg": pick(1, 20.0, "static", "raw_lateral_rms_deg", "talking"),
+        "talker_snr20_turn_tracked_rms_deg": pick(1, 20.0, "turn", "tracked_rms_deg", "talking"),
+        "talker_snr20_turn_found": pick(1, 20.0, "turn", "tracked_found", "talking"),
+        "three_talkers_snr10_turn_tracked_rms_deg": pick(3, 10.0, "turn", "tracked_rms_deg",
+                                                         "talking"),
+        "three_talkers_snr10_turn_found": pick(3, 10.0, "turn", "tracked_found", "talking"),
+        "mismatch_radius_snr20_static_rms_deg": pick(1, 20.0, "static", "raw_lateral_rms_deg",
+                                                     synthesis="radius +8%"),
+        "mismatch_kuhn_snr20_static_rms_deg": pick(1, 20.0, "static", "raw_lateral_rms_deg",
+                                                   synthesis="Kuhn ITD"),
+        "mismatch_radius_snr20_turn_tracked_rms_deg": pick(1, 20.0, "turn", "tracked_rms_deg",
+                                                           synthesis="radius +8%"),
+        "mismatch_kuhn_snr20_turn_tracked_rms_deg": pick(1, 20.0, "turn", "tracked_rms_deg",
+                                                         synthesis="Kuhn ITD"),
         "noise_only_false_tracks_per_run": noise_only,
         "track_survives_2s_silence": silence_survival(),
         "ms_per_frame": 1e3 * seconds / frames,
@@ -350,7 +596,8 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
         "seed": seed,
     }
     return {"summary": summary, "rows": rows, "per_azimuth": per_azimuth,
-            "azimuths_deg": azimuths_deg.tolist()}
+            "azimuths_deg": azimuths_deg.tolist(), "mismatch_per_azimuth": mismatch_per_azimuth,
+            "mismatch_azimuths_deg": extra_azimuths_deg.tolist()}
 
 
 def silence_survival(fs: float = 16000.0, seed: int = 0) -> bool:
@@ -386,25 +633,46 @@ def silence_survival(fs: float = 16000.0, seed: int = 0) -> bool:
 
 
 def format_table(rows: list[dict]) -> str:
-    """The table as fixed-width text."""
-    header = (f"{'sources':>7} {'SNR dB':>6} {'head':>6} {'raw lat RMS':>11} {'raw p95':>8} "
-              f"{'tracked RMS':>11} {'found':>6} {'front/back':>10} {'n':>4} {'false/run':>9}")
+    """The table as fixed-width text, a rule between groups of rows of another source kind
+    or synthesis head."""
+    header = (f"{'sources':>7} {'SNR dB':>6} {'head':>6} {'kind':>7} {'synthesis':>10} "
+              f"{'raw lat RMS':>11} {'raw p95':>8} {'peaks':>6} {'tracked RMS':>11} {'found':>6} "
+              f"{'front/back':>10} {'n':>4} {'false/run':>9}")
     lines = [header, "-" * len(header)]
+    group = None
     for r in rows:
-        lines.append(f"{r['sources']:>7d} {r['snr_db']:>6.0f} {r['head']:>6} "
+        if group is not None and (r["kind"], r["synthesis"]) != group:
+            lines.append("-" * len(header))
+        group = (r["kind"], r["synthesis"])
+        lines.append(f"{r['sources']:>7d} {r['snr_db']:>6.0f} {r['head']:>6} {r['kind']:>7} "
+                     f"{r['synthesis']:>10} "
                      f"{r['raw_lateral_rms_deg']:>10.2f}° {r['raw_lateral_p95_deg']:>7.2f}° "
+                     f"{r['raw_peak_fraction']:>6.1%} "
                      f"{r['tracked_rms_deg']:>10.2f}° {r['tracked_found']:>6.1%} "
                      f"{r['front_back_confusion']:>10.1%} {r['front_back_scored']:>4d} "
                      f"{r['false_tracks_per_run']:>9.2f}")
-    lines.append("raw lat RMS, raw p95: lateral error of the matched GCC-PHAT peaks, per "
-                 "frame; tracked RMS: of the track matched to each source, from 0.5 s;")
-    lines.append("found: sources with a track within 30°; front/back: tracks nearer the "
-                 "source's mirror image than the source at the end of the run, of n sources "
-                 "(with a still head, the share behind it);")
-    lines.append("false/run: tracks 30° from every source and mirror image at the end of a "
-                 "run. One head model for synthesis and localisation (matched), broadband "
-                 "noise sources, anechoic")
+    lines += textwrap.wrap(
+        "raw lat RMS, raw p95: lateral error of the GCC-PHAT peaks matched to the sources that "
+        "sound in each frame; peaks: the share of those source-frames given a peak (a talker's "
+        "pauses and the gaps between its syllables are not scored raw). tracked RMS, found: the "
+        "track matched to each source in every frame from 0.5 s, pauses included (the tracker "
+        "keeps a track through a pause); a source is found when a track is within 30°. "
+        "front/back: tracks nearer the source's mirror image than the source at the end of the "
+        "run, of n sources (with a still head, the share behind it). false/run: tracks 30° from "
+        "every source and mirror image at the end of a run. synthesis: the head the ear signals "
+        "are made with (the expert inverts the matched one throughout). Anechoic; the RMS cells' "
+        "95 % intervals are in localisation.json.", width=len(header))
     return "\n".join(lines)
+
+
+def _group_label(row: dict) -> str:
+    """A bar group's label in the front/back figure."""
+    if row["kind"] == "talking":
+        what = "1 talker" if row["sources"] == 1 else f"{row['sources']} talkers"
+    else:
+        what = f"{row['sources']} src"
+    label = f"{what}\n{row['snr_db']:g} dB"
+    return label if row["synthesis"] == "matched" else f"{label}\n{row['synthesis']}"
 
 
 def _plot(result: dict, out: OutputDir) -> None:
@@ -415,31 +683,43 @@ def _plot(result: dict, out: OutputDir) -> None:
     from sim.figures import plain_log_ticks
 
     azimuths = np.asarray(result["azimuths_deg"])
-    fig, ax = plt.subplots(figsize=(7, 4))
+    fig, (ax, right) = plt.subplots(1, 2, figsize=(11, 4.5))
     for label, errors in result["per_azimuth"].items():
         ax.plot(azimuths, errors, marker=".", label=label.replace("snr", "SNR ") + " dB")
     ax.set_xlabel("source azimuth (degrees, +90 = left)")
     ax.set_ylabel("raw lateral RMS error (degrees)")
-    ax.set_title("One broadband source, per-frame GCC-PHAT")
+    ax.set_title("One broadband source, still head, matched head")
     ax.set_yscale("log")
     plain_log_ticks(ax.yaxis)
     ax.grid(True, which="both", alpha=0.3)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=4, fontsize=8)  # off the lines
+    # the synthesis head against the one the expert inverts, 20 dB (linear: a head whose
+    # ITD reaches the expert's largest on the axis is placed there exactly, error 0)
+    if "snr20" in result["per_azimuth"]:
+        right.plot(azimuths, result["per_azimuth"]["snr20"], marker=".", label="matched")
+    for label, errors in result["mismatch_per_azimuth"].items():
+        right.plot(result["mismatch_azimuths_deg"], errors, marker=".", label=label)
+    right.set_xlabel("source azimuth (degrees, +90 = left)")
+    right.set_ylabel("raw lateral RMS error (degrees)")
+    right.set_title("Synthesis head vs the expert's, 20 dB, still head")
+    right.grid(True, alpha=0.3)
+    right.legend(loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=3, fontsize=8)
     fig.tight_layout()
     fig.savefig(out.path("error_vs_azimuth.png"), dpi=120)
     plt.close(fig)
 
     rows = result["rows"]
-    fig, ax = plt.subplots(figsize=(7, 4))
-    labels = sorted({(r["sources"], r["snr_db"]) for r in rows})
+    labels = list(dict.fromkeys(_group_label(r) for r in rows))
+    fig, ax = plt.subplots(figsize=(max(7.0, 0.75 * len(labels) + 2.0), 4.5))
     x = np.arange(len(labels))
     for offset, head in ((-0.2, "static"), (0.2, "turn")):
-        values = [next(r["front_back_confusion"] for r in rows
-                       if (r["sources"], r["snr_db"]) == lab and r["head"] == head) for lab in labels]
+        values = [next((r["front_back_confusion"] for r in rows
+                        if _group_label(r) == lab and r["head"] == head), math.nan)
+                  for lab in labels]
         bars = ax.bar(x + offset, np.asarray(values) * 100, width=0.4,
                       label="still head" if head == "static" else "one 20° turn")
-        ax.bar_label(bars, fmt="%.1f", fontsize=8)  # a 0 shows as 0, not as a missing bar
-    ax.set_xticks(x, [f"{s} src\n{snr:g} dB" for s, snr in labels])
+        ax.bar_label(bars, fmt="%.0f", fontsize=7)  # a 0 shows as 0, not as a missing bar
+    ax.set_xticks(x, labels, fontsize=8)
     ax.set_ylabel("front/back confusions (%)")
     ax.set_title("Front/back confusion of tracked azimuths")
     ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0))   # off the bars' labels
@@ -455,9 +735,10 @@ def register(subparsers) -> None:
         description=__doc__.split("\n\n")[0])
     add_suite_arguments(parser, "runs/localise-eval",
                         "coarse sweep that runs in a few seconds: 30° azimuth steps, SNR "
-                        "0/10/20 dB, 1 and 3 sources, 0.8 s runs (the full sweep: 5°, "
-                        "0-40 dB, 1-3 sources, 1 s), so its figures differ from the full "
-                        "sweep's")
+                        "0/10/20 dB, 1 and 3 sources, 0.8 s runs, and the talker and "
+                        "mismatched-head rows at 4 azimuths, 1 s talker runs (the full "
+                        "sweep: 5°, 0-40 dB, 1-3 sources, 1 s, 2 s talker runs), so its "
+                        "figures differ from the full sweep's")
     parser.set_defaults(func=main)
 
 
@@ -481,7 +762,11 @@ def main(args: argparse.Namespace) -> int:
         atomic_write_text(out.path("localisation.json"),
                           json.dumps({**result["summary"], "table": result["rows"],
                                       "raw_rms_by_azimuth_deg": result["per_azimuth"],
-                                      "azimuths_deg": result["azimuths_deg"]}, indent=2) + "\n")
+                                      "azimuths_deg": result["azimuths_deg"],
+                                      "mismatch_raw_rms_by_azimuth_deg":
+                                          result["mismatch_per_azimuth"],
+                                      "mismatch_azimuths_deg": result["mismatch_azimuths_deg"]},
+                                     indent=2) + "\n")
         _plot(result, out)
     print(format_table(result["rows"]))
     print()
