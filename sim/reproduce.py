@@ -18,6 +18,7 @@ import io
 import json
 import math
 import sys
+import typing
 from dataclasses import asdict, fields
 
 import numpy as np
@@ -98,33 +99,49 @@ def parse_options(pairs: list[str]) -> ModelConfig:
         if key not in known:
             raise InputError("command line", field_name,
                              f"unknown model option; known: {', '.join(known)}")
-        default = getattr(ModelConfig(), key)
+        kind, optional = _option_type(key)
         try:
-            if isinstance(default, bool):
+            if optional and text.lower() == "none":
+                values[key] = None
+            elif kind is bool:
                 if text.lower() not in ("true", "false"):
                     raise ValueError
                 values[key] = text.lower() == "true"
-            elif isinstance(default, int):
-                values[key] = int(text)
-            elif isinstance(default, float):
-                values[key] = float(text)
             else:
-                values[key] = text
+                values[key] = kind(text)
         except ValueError:
-            kind = {bool: "true or false", int: "an integer", float: "a number"}[type(default)]
-            raise InputError("command line", field_name, f"{text!r} is not {kind}") from None
+            what = {bool: "true or false", int: "an integer", float: "a number"}[kind]
+            raise InputError("command line", field_name,
+                             f"{text!r} is not {what}" + (" or none" if optional else "")) from None
     try:
         return ModelConfig(**values)
     except ValueError as error:
         raise InputError("command line", "--set", str(error)) from None
 
 
+def _option_type(name: str) -> tuple[type, bool]:
+    """The type a model option's value is parsed as (from the field's annotation, so an
+    option added to :class:`dwmod.ModelConfig` is parsed by its type, not by its default's),
+    and whether it may be ``None``."""
+    hint = typing.get_type_hints(ModelConfig)[name]
+    args = [a for a in typing.get_args(hint) if a is not type(None)]
+    optional = len(args) < len(typing.get_args(hint))
+    kind = args[0] if optional and len(args) == 1 else hint
+    if kind not in (bool, int, float, str):
+        raise TypeError(f"ModelConfig.{name}: --set parses bool, int, float and str options "
+                        f"(or one of them or None), not {hint}")
+    return kind, optional
+
+
 def options_help() -> str:
     lines = ["Model options (dwmod reproduce --set OPTION=VALUE):"]
     choices = ModelConfig.choices()
+    width = max(len(f.name) for f in fields(ModelConfig)) + 1
     for f in fields(ModelConfig):
-        allowed = " | ".join(choices[f.name]) if f.name in choices else type(f.default).__name__
-        lines.append(f"  {f.name:<14} default {f.default!s:<12} {allowed}")
+        kind, optional = _option_type(f.name)
+        allowed = " | ".join(choices[f.name]) if f.name in choices \
+            else kind.__name__ + (" | none" if optional else "")
+        lines.append(f"  {f.name:<{width}} default {f.default!s:<12} {allowed}")
     lines.append("Each option is documented, with the reason for its default, in "
                  "dwmod/config.py (ModelConfig).")
     return "\n".join(lines)

@@ -1,12 +1,14 @@
 """``dwmod reproduce`` end to end, its outputs, determinism and bad input."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
 import yaml
 
 from sim.cli import main
+from sim.errors import InputError
 from sim.scenario import bundled_scenario_path
 
 FIRE = bundled_scenario_path("fire")
@@ -243,6 +245,25 @@ def test_unwritable_output_is_refused_before_any_work(tmp_path, capsys):
     blocker.write_text("")
     assert main(["reproduce", "--out", str(blocker / "sub"), "--runs", "2"]) == 2
     assert "--out" in capsys.readouterr().err
+
+
+def test_an_added_model_option_is_parsed_by_its_annotation(monkeypatch, capsys):
+    from dataclasses import dataclass
+
+    from dwmod import ModelConfig
+    from sim import reproduce as command
+
+    @dataclass(frozen=True)
+    class WithTurnLimit(ModelConfig):
+        max_turn_deg: float | None = None
+
+    monkeypatch.setattr(command, "ModelConfig", WithTurnLimit)
+    assert command.parse_options(["max_turn_deg=30"]).max_turn_deg == 30.0
+    assert isinstance(command.parse_options(["max_turn_deg=30"]).max_turn_deg, float)
+    assert command.parse_options(["max_turn_deg=none"]).max_turn_deg is None
+    with pytest.raises(InputError, match="'wide' is not a number or none"):
+        command.parse_options(["max_turn_deg=wide"])
+    assert re.search(r"max_turn_deg +default None +float \| none\n", command.options_help())
 
 
 def test_help_options_lists_every_option(capsys):
