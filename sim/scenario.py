@@ -409,7 +409,7 @@ def parse_scenario(raw: Any, source: str = "<scenario>") -> Scenario:
 
     modalities = _parse_modalities(r, raw["modalities"])
     global_rates = _parse_error_rates(r, raw.get("error_rates", {}) or {}, modalities)
-    world = scene.parse_world(raw.get("world"), r)
+    world = scene.parse_world(raw.get("world"), r, field_of_view_deg=fov_deg)
 
     objects_raw = r.sequence(raw["objects"], "objects")
     if not objects_raw:

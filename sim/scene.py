@@ -21,7 +21,7 @@ File format (lengths in metres, angles in degrees, colours as ``[r, g, b]`` in [
       camera:
         width_px: 160
         height_px: 120
-        horizontal_fov_deg: 60   # the head camera's (robot.camera defaults)
+        horizontal_fov_deg: 60   # the head camera's: field_of_view_deg, its default
         every_n_frames: 1        # render every k-th frame
 
     objects:
@@ -84,6 +84,8 @@ ROBOT_CLEARANCE_M = 0.05
 _WORLD_FIELDS = {"robot_x_m", "robot_y_m", "default_distance_m", "floor_rgb",
                  "room_size_m", "wall_rgb", "physics_substeps", "camera"}
 _CAMERA_FIELDS = {"width_px", "height_px", "horizontal_fov_deg", "every_n_frames"}
+#: The widest field of view the head camera can be drawn with, degrees.
+MAX_CAMERA_FOV_DEG = 170.0
 _BODY_FIELDS = {"kind", "distance_m", "x_m", "y_m", "height_m", "radius_m", "appearance",
                 "motion", "levels_db_spl"}
 _APPEARANCE_FIELDS = {"rgb", "skin_rgb", "trousers_rgb"}
@@ -281,8 +283,13 @@ def person_head_radius(height: float) -> float:
 # -- parsing --------------------------------------------------------------------------
 
 
-def parse_world(raw: dict | None, reader, where: str = "world") -> WorldSpec:
+def parse_world(raw: dict | None, reader, where: str = "world",
+                field_of_view_deg: float | None = None) -> WorldSpec:
     """Validate the optional top-level ``world:`` mapping; ``None`` gives the defaults.
+
+    The camera's ``horizontal_fov_deg`` defaults to the scenario's ``field_of_view_deg``
+    (when a camera can have it, at most 170°), so that the label level and the camera see
+    one field; a camera field of view other than the scenario's is refused.
 
     Parameters
     ----------
@@ -294,14 +301,22 @@ def parse_world(raw: dict | None, reader, where: str = "world") -> WorldSpec:
     where : str
         Field path of ``raw`` for messages.
     """
-    if raw is None:
-        return WorldSpec()
-    reader.mapping(raw, where, _WORLD_FIELDS)
     defaults = WorldSpec()
+    if field_of_view_deg is not None and field_of_view_deg <= MAX_CAMERA_FOV_DEG:
+        defaults = replace(defaults, camera_horizontal_fov=math.radians(field_of_view_deg))
+    if raw is None:
+        return defaults
+    reader.mapping(raw, where, _WORLD_FIELDS)
     camera = raw.get("camera") or {}
     reader.mapping(camera, f"{where}.camera", _CAMERA_FIELDS)
     fov_deg = reader.number(camera.get("horizontal_fov_deg", math.degrees(defaults.camera_horizontal_fov)),
-                            f"{where}.camera.horizontal_fov_deg", low=1.0, high=170.0)
+                            f"{where}.camera.horizontal_fov_deg", low=1.0, high=MAX_CAMERA_FOV_DEG)
+    if field_of_view_deg is not None and "horizontal_fov_deg" in camera \
+            and not math.isclose(fov_deg, field_of_view_deg):
+        reader.fail(f"{where}.camera.horizontal_fov_deg",
+                    f"{fov_deg:g}° differs from field_of_view_deg ({field_of_view_deg:g}°): the "
+                    "label level and the camera would see different fields (leave it out to "
+                    "take field_of_view_deg)")
     return WorldSpec(
         robot_position=(reader.number(raw.get("robot_x_m", 0.0), f"{where}.robot_x_m"),
                         reader.number(raw.get("robot_y_m", 0.0), f"{where}.robot_y_m")),

@@ -29,7 +29,7 @@ import numpy as np
 from robot import camera as camera_module
 from robot.bullet import direct_client, pybullet, silenced_c_output
 from robot.camera import CameraImage, CameraIntrinsics
-from robot.head import Head, HeadFrames
+from robot.head import Head, HeadFrames, yaw_joint_limits
 from sim import scene
 from sim.errors import InputError
 from sim.room import RoomBackdrop
@@ -116,6 +116,28 @@ class _SceneBody:
         return np.array([x, y, self.bounds[0]]), self.bounds[1]
 
 
+
+def _check_physical(scenario: Scenario, spec: scene.WorldSpec | None) -> None:
+    """Refuse, naming the scenario's field, what the label level takes and the robot
+    cannot do: a head faster than the neck's velocity limit, and (``spec``: the camera
+    the world would build) a field of view other than the camera's."""
+    limit = yaw_joint_limits().velocity
+    if scenario.max_speed is not None and scenario.max_speed > limit:
+        raise InputError(scenario.source, "head.max_speed_deg_s",
+                         f"{math.degrees(scenario.max_speed):g}°/s is faster than the "
+                         f"robot's neck turns (at most {math.degrees(limit):.0f}°/s, the URDF's "
+                         "velocity limit); the label level takes any speed, the "
+                         "co-simulation's head at most that")
+    if spec is not None and not math.isclose(scenario.field_of_view, spec.camera_horizontal_fov):
+        fov, camera = math.degrees(scenario.field_of_view), math.degrees(spec.camera_horizontal_fov)
+        why = (f"is wider than the head camera can be drawn with (at most "
+               f"{scene.MAX_CAMERA_FOV_DEG:g}°)" if fov > scene.MAX_CAMERA_FOV_DEG
+               else f"differs from the head camera's ({camera:g}°)")
+        raise InputError(scenario.source, "field_of_view_deg",
+                         f"{fov:g}° {why}: the label level and the camera would see different "
+                         "fields; the label level takes it, the co-simulation does not")
+
+
 class World:
     """A scenario's physical world in an off-screen PyBullet client.
 
@@ -154,7 +176,8 @@ class World:
     Raises
     ------
     InputError
-        When the scenario's head speed exceeds what the head can do.
+        When the scenario's head speed exceeds what the head can do, or its field of view
+        is wider than the camera can be drawn with.
     RendererError
         When ``egl`` is asked for and the plugin cannot be loaded.
     """
@@ -163,6 +186,7 @@ class World:
                  camera: CameraIntrinsics | None = None):
         self.scenario = scenario
         self.spec, specs = scene.resolve_scene(scenario)
+        _check_physical(scenario, self.spec if camera is None else None)
         self.frame_s = scenario.frame_s
         self.physics_substeps = self.spec.physics_substeps
         self.physics_dt = self.frame_s / self.physics_substeps

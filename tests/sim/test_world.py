@@ -215,9 +215,29 @@ def test_a_joint_target_outside_the_limits_is_refused_in_the_world(world):
 def test_a_head_faster_than_the_urdf_allows_is_an_input_error():
     d = scenario_dict()
     d["head"] = {"max_speed_deg_s": 1000}
-    with pytest.raises(InputError, match="neck_pan: maximum speed") as error:
+    with pytest.raises(InputError, match=r"1000°/s is faster than the robot's neck turns "
+                                         r"\(at most 344°/s") as error:
         World(parse(d), np.random.default_rng(0))
-    assert error.value.field == "head"
+    assert error.value.field == "head.max_speed_deg_s"
+
+
+def test_the_camera_sees_the_scenarios_field_of_view():
+    d = scenario_dict()
+    d["field_of_view_deg"] = 90
+    assert math.degrees(parse(d).world.camera_horizontal_fov) == pytest.approx(90.0)
+    d.setdefault("world", {})["camera"] = {"horizontal_fov_deg": 60}
+    with pytest.raises(InputError, match=r"world\.camera\.horizontal_fov_deg: 60° differs "
+                                         r"from field_of_view_deg \(90°\)"):
+        parse(d)
+    d["world"]["camera"] = {"horizontal_fov_deg": 90}
+    assert math.degrees(parse(d).world.camera_horizontal_fov) == pytest.approx(90.0)
+    # wider than a camera: the label level takes it, the world refuses it
+    del d["world"]["camera"]
+    d["field_of_view_deg"] = 200
+    wide = parse(d)
+    with pytest.raises(InputError, match=r"field_of_view_deg: 200° is wider than the head "
+                                         r"camera can be drawn with \(at most 170°\)"):
+        World(wide, np.random.default_rng(0))
 
 
 def test_the_head_frames_are_those_of_the_current_frame(world):
