@@ -300,6 +300,8 @@ def parse_world(raw: dict | None, reader, where: str = "world",
         :class:`sim.errors.InputError` naming the file and the field.
     where : str
         Field path of ``raw`` for messages.
+    field_of_view_deg : float, optional
+        The scenario's ``field_of_view_deg``.
     """
     defaults = WorldSpec()
     if field_of_view_deg is not None and field_of_view_deg <= MAX_CAMERA_FOV_DEG:
