@@ -113,7 +113,15 @@ localise-eval``, seed 0, 16 kHz):
   source at 20 dB is) and 1.1 false tracks per run. Three talkers at 10 dB with the turn: 75 %
   found, 10.7° tracked RMS. In one run read frame by frame (a talker at 40°, 20 dB), the
   voiced syllables gave low GCC-PHAT peaks (0.2-0.35) up to 17° off the source, the
-  fricative onsets high ones (0.5-0.75) on it.
+  fricative onsets high ones (0.5-0.75) on it. The diffuse noise makes these errors: the
+  same 65 trials of one talker at 20 dB with the turn, without it, give 1.2° raw RMS and 4
+  talkers on the wrong side instead of 22. In a voiced frame the talker outweighs the
+  noise in 13-33 % of the 100-5000 Hz bins (those below 1 kHz), which GCC-PHAT weights
+  alike with the others, so its peak is moved or split; the peaks of 0.2-0.3 are off by
+  9.8° RMS where the tracker models 3.6°. In 14 of the 22 confused trials the scored track
+  was updated during the turn and still settled on the wrong side: voiced cues drifting
+  by 20-40° settled it within a few frames, and the fricatives' cues on the source did
+  not undo it with the head still after the turn.
 
 The head is a pure-geometry yaw-only head at the origin (:func:`sim.binaural.yaw_head_pose`);
 the co-simulation passes the PyBullet poses to the same synthesis API.
