@@ -102,6 +102,15 @@ class ModelConfig:
         from turning the head. ``"newest"``: the one whose incongruence began last
         (smallest n) at once, as one HTM version does. Ties keep the current focus in
         both.
+    tie_tolerance : float
+        With ``selection="max_weight"``, weights within this of the largest are tied for
+        the focus, so the smallest n among them takes it; in [0, 0.02). 0 (default): the
+        literal max_j w(o_j), under which a newer incongruent object ties with a
+        saturated one only once its own weight is 1.0 in double precision, 21 frames
+        (0.42 s) after its incongruence began, and an older incongruent object holds the
+        focus meanwhile. 1e-3 ties it on its 6th incongruent frame (w = 0.99939): §IV-B's
+        reading that the newest incongruent object is the one to face, a frame after it
+        crosses the threshold.
     unperceived : {"keep", "category"}
         A frame on which every expert reports ∅ for a present object (silent and out of
         view, or an error to ∅ while unseen). ``"keep"`` (default): it carries no
@@ -131,6 +140,7 @@ class ModelConfig:
     alone_incongruent: bool = True
     threshold: float = 0.98
     pool_similar: bool = False
+    tie_tolerance: float = 0.0
 
     def __post_init__(self):
         for name, allowed in _CHOICES.items():
@@ -149,6 +159,10 @@ class ModelConfig:
                 or not (0.0 < self.threshold < 1.0):
             raise ValueError(f"ModelConfig.threshold must be a number in (0, 1), "
                              f"got {self.threshold!r}")
+        if isinstance(self.tie_tolerance, bool) or not isinstance(self.tie_tolerance, (int, float)) \
+                or not (0.0 <= self.tie_tolerance < 0.02):
+            raise ValueError(f"ModelConfig.tie_tolerance must be a number in [0, 0.02), "
+                             f"got {self.tie_tolerance!r}")
         if not isinstance(self.alone_incongruent, bool):
             raise ValueError("ModelConfig.alone_incongruent must be true or false, "
                              f"got {self.alone_incongruent!r}")

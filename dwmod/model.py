@@ -355,7 +355,7 @@ class DynamicWeighting:
         best_weight = np.maximum.reduce(candidates, axis=0)
         triggered = best_weight > cfg.threshold
         contenders = (candidates > cfg.threshold if cfg.selection == "newest"
-                      else candidates == best_weight)
+                      else candidates >= best_weight - cfg.tie_tolerance)
         # The contender whose state began last (smallest n); ties keep the focus, then
         # go to the lowest slot.
         rank = np.where(contenders, self._rank_scale - 2.0 * self._n, 0.0)

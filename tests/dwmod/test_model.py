@@ -155,6 +155,28 @@ def test_time_index_restarts_on_category_change_only_with_that_option():
     assert by_category.n[0, 2] == 1
 
 
+def test_a_tie_tolerance_lets_a_newer_incongruent_object_take_a_saturated_focus():
+    # A fire among two talkers, incongruent for 30 frames (saturated); then a yeller
+    # joins: fire and yeller are incongruent (one object each of three categories among
+    # four objects), the yeller newer.
+    def first_turn_to_yeller(tolerance):
+        model = DynamicWeighting(LABELS, 4, strategy="dynamic",
+                                 config=ModelConfig(tie_tolerance=tolerance))
+        objects = [(CRACKLE, 0), (TALK, 0), (TALK, 0), (YELL, 0)]
+        for frame in range(80):
+            order = model.step(obs(objects, present=[True, True, True, frame >= 30]))
+            if frame == 29:
+                assert order.focus[0] == 0 and order.weights[0, 0] == 1.0
+            if order.focus[0] == 3:
+                return frame - 30 + 1                    # the yeller's incongruent frames
+        return None
+
+    assert first_turn_to_yeller(0.0) == 21    # Eq. (9) is 1.0 in double precision from n = 21
+    assert first_turn_to_yeller(1e-3) == 6    # w(6) = 0.99939 is within 1e-3 of 1
+    with pytest.raises(ValueError, match=r"tie_tolerance must be a number in \[0, 0.02\)"):
+        ModelConfig(tie_tolerance=0.5)
+
+
 def test_newest_selection_prefers_the_latest_incongruent_object():
     # The fire (slot 2) has been incongruent for long; a yell (slot 0) starts: once its
     # weight crosses the threshold it takes the focus under "newest"; under "max_weight"
