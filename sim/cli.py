@@ -21,7 +21,8 @@ from sim.errors import InputError
 
 #: Sub-commands: name → (module defining it, one-line help), in ``dwmod --help`` order.
 COMMANDS = {
-    "reproduce": ("sim.reproduce", "the paper's label-level evaluation, every strategy"),
+    "reproduce": ("sim.reproduce",
+                  "the paper's label-level evaluation of the weighting strategies"),
     "render": ("sim.render", "the head camera's view beside a top-down map of a scenario"),
     "localise-eval": ("sim.localise_eval", "localisation-accuracy suite"),
     "vision-eval": ("sim.vision_eval", "visual-label expert against the rendered ground truth"),

@@ -1,4 +1,4 @@
-"""``dwmod reproduce``: the paper's label-level evaluation (§IV-B), every strategy.
+"""``dwmod reproduce``: the paper's label-level evaluation (§IV-B) of the weighting strategies.
 
 Runs the scenario ``--runs`` times per strategy on the same seeded classification errors,
 prints one table (head movements beside the paper's figures, time on target, latency)
@@ -42,7 +42,7 @@ PRODUCTS = ("results.json", "moves.csv", "fig3_weights.png", "fig4_timeline.png"
 
 def register(subparsers) -> None:
     parser = subparsers.add_parser(
-        "reproduce", help="the paper's label-level evaluation, every strategy",
+        "reproduce", help="the paper's label-level evaluation of the weighting strategies",
         description=__doc__.split("\n\n")[0])
     parser.add_argument("--scenario", default=None, metavar="FILE",
                         help="scenario YAML (default: the bundled fire scenario, "
