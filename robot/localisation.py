@@ -136,6 +136,15 @@ class LocaliserConfig:
     locate_window_s : float
         Half-width of that search, seconds of ITD (at full head speed a source's ITD
         moves about 60 µs per 20 ms frame).
+    noise_weighting : bool
+        Weight each bin of the whitened cross-spectrum by ``max(0, 1 - N_k / |X_L X_R*|)``,
+        where ``N_k`` is ``|X_L X_R*|`` of the frames the level gate calls silence (a
+        leaky mean over ``noise_memory_s``), so that the bins the diffuse noise dominates
+        do not move the peak; it applies once a silence has been heard. GCC-PHAT weights
+        every bin alike, and a talker's voiced frames outweigh the noise mostly below
+        1 kHz (``sim/localise_eval.py`` gives the trace). Default False.
+    noise_memory_s : float
+        Time constant of that mean, seconds of silent frames.
     """
 
     fs: float = 16000.0
@@ -156,6 +165,8 @@ class LocaliserConfig:
     smoothing: float = 0.5
     turn_locate: float = float(np.deg2rad(1.0))
     locate_window_s: float = 1.25e-4
+    noise_weighting: bool = False
+    noise_memory_s: float = 0.2
 
     def __post_init__(self):
         if not _is_number(self.fs) or not math.isfinite(self.fs) or self.fs < 8000.0:
@@ -192,6 +203,9 @@ class LocaliserConfig:
             raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing!r}")
         _check_range("turn_locate", self.turn_locate, 0.0, math.pi)
         _check_range("locate_window_s", self.locate_window_s, 0.0, self.max_lag_s)
+        if not isinstance(self.noise_weighting, bool):
+            raise ValueError(f"noise_weighting must be true or false, got {self.noise_weighting!r}")
+        _check_range("noise_memory_s", self.noise_memory_s, 1e-3, 600.0)
 
 
 @dataclass(frozen=True)
@@ -457,6 +471,9 @@ class CueEstimator:
         self._yaw = math.nan          # the yaw the averaged correlation belongs to
         self._given_yaw = math.nan    # the last frame's
         self._locate_points = int(round(cfg.locate_window_s / self._lag_step))
+        # per-bin |X_L X_R^*| of the frames heard as silence (the noise), once one is heard
+        self._noise_cross: np.ndarray | None = None
+        self._noise_leak = math.exp(-cfg.frame_s / cfg.noise_memory_s)
 
     def _plan(self, n: int) -> tuple:
         plan = self._plans.get(n)
@@ -501,6 +518,14 @@ class CueEstimator:
         empty = np.zeros(0)
         floor = self._noise_floor(level)
         if level < cfg.min_level_db_spl or level < floor + cfg.noise_margin_db:
+            if cfg.noise_weighting and math.isfinite(floor) and math.isfinite(level):
+                spectra = np.fft.rfft(x * window, n_fft, axis=-1)
+                noise = np.abs(spectra[0, band] * np.conj(spectra[1, band]))
+                if self._noise_cross is None or self._noise_cross.shape != noise.shape:
+                    self._noise_cross = noise
+                else:
+                    self._noise_cross = (self._noise_leak * self._noise_cross
+                                         + (1.0 - self._noise_leak) * noise)
             return FrameEstimate(empty, empty, empty, np.full(len(ild_bands), np.nan), math.nan,
                                  level, floor, head_yaw)
         spectra = np.fft.rfft(x * window, n_fft, axis=-1)
@@ -512,6 +537,12 @@ class CueEstimator:
         tiny = 1e-30 * np.maximum.reduce(magnitude) + 1e-300
         # G = X_L X_R^* / |X_L X_R^*|
         whitened = cross / np.maximum(magnitude, tiny)
+        if cfg.noise_weighting and self._noise_cross is not None \
+                and self._noise_cross.shape == magnitude.shape and math.isfinite(floor):
+            # Wiener-like weight of each bin, 1 - N_k / |X_L X_R^*| (0 where the noise heard
+            # in the silences is as strong): the bins the noise dominates do not move the peak
+            whitened = whitened * np.maximum(
+                1.0 - self._noise_cross / np.maximum(magnitude, tiny), 0.0)
         correlation = (whitened @ steering).real
         own, given = correlation, head_yaw
         turned = abs(bm.wrap_angle_float(head_yaw - self._given_yaw)) > cfg.turn_locate

@@ -401,3 +401,20 @@ def test_small_and_large_itd_arrays_invert_alike():
     assert np.array_equal(whole, pieces)
     assert bm.lateral_from_itd(np.zeros((2, 0))).shape == (2, 0)
     assert bm.lateral_from_itd(0.0) == 0.0
+
+
+def test_the_noise_weighting_discounts_the_bins_the_noise_heard_in_silences_dominates():
+    # A talker heard between silences against the diffuse noise: its voiced frames
+    # outweigh the noise in few bins, which GCC-PHAT weights like every other.
+    def lateral_rms(noise_weighting):
+        expert = LocalisationExpert(LocaliserConfig(noise_weighting=noise_weighting))
+        frames = run([50], frames=300, snr_db=10.0, kind="talking", expert=expert,
+                     active_of=lambda k: [k >= 25])
+        errors = [abs(math.degrees(f.estimate.lateral[0]) - 50.0) for f in frames[25:]
+                  if f.estimate.lateral.size]
+        return math.sqrt(np.mean(np.square(errors))), expert.cues._noise_cross is not None
+
+    plain, learned_plain = lateral_rms(False)
+    weighted, learned = lateral_rms(True)
+    assert learned and not learned_plain     # the noise of the first 0.5 s was learned
+    assert weighted < 0.8 * plain
