@@ -122,11 +122,11 @@ localise-eval``, seed 0, 16 kHz):
   was updated during the turn and still settled on the wrong side: voiced cues drifting
   by 20-40° settled it within a few frames, and the fricatives' cues on the source did
   not undo it with the head still after the turn. Weighting each bin of the GCC-PHAT by
-  how far it stands above the noise heard in the silences (``max(0, 1 - N_k / |X_L
-  X_R*|)``) placed one talker at 20 dB with the turn to 7.7° raw RMS and gave 0.19 false
-  tracks per run instead of 1.08, but left 36.9 % on the wrong side, and found fewer
-  talkers in every talker row (80 % instead of 85 % in that one); it is not in the
-  expert.
+  how far it stands above the noise heard in the silences
+  (``LocaliserConfig(noise_weighting=True)``) placed one talker at 20 dB with the turn to
+  7.7° raw RMS and gave 0.19 false tracks per run instead of 1.08, but left 36.9 % on the
+  wrong side, and found fewer talkers in every talker row (80 % instead of 85 % in that
+  one); the broadband rows, which hear no silence, are unchanged. It is off by default.
 
 The head is a pure-geometry yaw-only head at the origin (:func:`sim.binaural.yaw_head_pose`);
 the co-simulation passes the PyBullet poses to the same synthesis API.
