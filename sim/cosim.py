@@ -31,7 +31,7 @@ run's seed: world, each source, the background noise, each label expert.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -109,6 +109,12 @@ class CosimConfig:
         Where the tracks come from: the localisation expert on the ear signals
         (default), or the ground truth (:class:`OracleTracks`), so that what the rest of
         the loop does with perfect localisation can be measured against it.
+    localisation : LocaliserConfig or None
+        The localisation expert's cue options (e.g. ``noise_weighting``); its ``fs`` and
+        ``frame_s`` are replaced by the loop's. ``None``: the defaults.
+    tracking : TrackerConfig or None
+        The expert's tracker options; its ``frame_s`` is replaced by the loop's.
+        ``None``: the defaults.
     keep_audio : bool
         Keep the ear signals of the run (for the WAV file).
     keep_images : bool
@@ -129,6 +135,8 @@ class CosimConfig:
     activity_hangover_s: float = 0.3
     neck_deadband: float = math.radians(0.5)
     localiser: str = "binaural"
+    localisation: LocaliserConfig | None = None
+    tracking: TrackerConfig | None = None
     keep_audio: bool = False
     keep_images: bool = False
 
@@ -165,6 +173,11 @@ class CosimConfig:
         if self.localiser not in LOCALISERS:
             raise ValueError(f"CosimConfig.localiser must be one of {', '.join(LOCALISERS)}, "
                              f"got {self.localiser!r}")
+        for name, kind in (("localisation", LocaliserConfig), ("tracking", TrackerConfig)):
+            value = getattr(self, name)
+            if value is not None and not isinstance(value, kind):
+                raise TypeError(f"CosimConfig.{name} must be a robot.localisation."
+                                f"{kind.__name__} or None, got {type(value).__name__}")
 
 
 @dataclass(frozen=True)
@@ -429,9 +442,10 @@ class CoSimulation:
         if config.localiser == "oracle":
             self.oracle = OracleTracks(scenario.n_objects, scenario.frame_s)
         else:
-            self.localiser = LocalisationExpert(LocaliserConfig(fs=config.fs,
-                                                                frame_s=scenario.frame_s),
-                                                TrackerConfig(frame_s=scenario.frame_s))
+            self.localiser = LocalisationExpert(
+                replace(config.localisation or LocaliserConfig(), fs=config.fs,
+                        frame_s=scenario.frame_s),
+                replace(config.tracking or TrackerConfig(), frame_s=scenario.frame_s))
         self._audio_m = scenario.audio_index
         self._visual_m = scenario.visual_index
         rates = scenario.error_rate_table()                     # (J, M, L)

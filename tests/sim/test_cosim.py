@@ -738,6 +738,23 @@ def test_a_sound_class_registered_after_import_sounds_at_its_own_level(monkeypat
     assert level_db(0) - before == pytest.approx(20.0, abs=1e-6)
 
 
+def test_the_localisation_experts_options_reach_the_loop(short):
+    from robot.localisation import LocaliserConfig, TrackerConfig
+
+    config = CosimConfig(fs=24000.0, localisation=LocaliserConfig(noise_weighting=True),
+                         tracking=TrackerConfig(merge_distance=0.1))
+    sim = CoSimulation(short, config, np.random.SeedSequence(0))
+    try:
+        cues, tracker = sim.localiser.cues.config, sim.localiser.tracker.config
+        assert cues.noise_weighting and (cues.fs, cues.frame_s) == (24000.0, short.frame_s)
+        assert tracker.merge_distance == 0.1 and tracker.frame_s == short.frame_s
+        sim.step()
+    finally:
+        sim.close()
+    with pytest.raises(TypeError, match="CosimConfig.localisation must be a robot.localisation"):
+        CosimConfig(localisation={"noise_weighting": True})
+
+
 def test_the_label_level_with_the_neck_counts_the_orders_not_the_yaw():
     # The reflex turns to every onset whatever it sees: the same orders with instant turns
     # and with the neck's, though the neck's head takes a while to follow each.
