@@ -139,7 +139,7 @@ import json
 import math
 import textwrap
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -232,7 +232,9 @@ def _lateral(azimuth_world, yaw) -> np.ndarray:
     return np.arcsin(np.sin(np.asarray(azimuth_world) - yaw))
 
 
-def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
+def run_trial(trial: Trial, rng: np.random.Generator, *,
+              localisation: LocaliserConfig | None = None,
+              tracking: TrackerConfig | None = None) -> dict:
     """Render one trial, localise it frame by frame, and score it.
 
     Parameters
@@ -240,6 +242,9 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
     trial : Trial
     rng : np.random.Generator
         Spawned into the sources' and the noise's streams.
+    localisation, tracking : LocaliserConfig, TrackerConfig, optional
+        The expert's options (default: its defaults); their ``fs`` and ``frame_s`` are
+        replaced by the trial's.
 
     Returns
     -------
@@ -265,8 +270,9 @@ def run_trial(trial: Trial, rng: np.random.Generator) -> dict:
     # a frame's mean square pressure at 1 m at which its source sounds
     sounding_ms = db_spl_to_pa(LEVEL_DB_SPL - SOUNDING_MARGIN_DB) ** 2
     silence = np.zeros((0, config.frame_samples))
-    expert = LocalisationExpert(LocaliserConfig(fs=trial.fs, frame_s=config.frame_s),
-                                TrackerConfig(frame_s=config.frame_s))
+    expert = LocalisationExpert(
+        replace(localisation or LocaliserConfig(), fs=trial.fs, frame_s=config.frame_s),
+        replace(tracking or TrackerConfig(), frame_s=config.frame_s))
     azimuths = np.asarray(trial.azimuths, dtype=float)
     positions = DISTANCE_M * np.stack([np.cos(azimuths), np.sin(azimuths), np.zeros_like(azimuths)],
                                       axis=1)

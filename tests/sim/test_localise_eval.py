@@ -63,6 +63,19 @@ def test_a_talker_is_scored_raw_while_it_sounds_and_tracked_through_its_pauses()
     assert result["tracked_missed"] == 0
 
 
+def test_a_trial_scores_the_experts_options():
+    from robot.localisation import LocaliserConfig
+
+    trial = localise_eval.Trial((np.deg2rad(50.0),), 10.0, 0, 2.0, kind="talking")
+    plain = localise_eval.run_trial(trial, np.random.default_rng(4))
+    again = localise_eval.run_trial(trial, np.random.default_rng(4),
+                                    localisation=LocaliserConfig())
+    weighted = localise_eval.run_trial(trial, np.random.default_rng(4),
+                                       localisation=LocaliserConfig(noise_weighting=True))
+    assert again["raw_errors"] == plain["raw_errors"]       # the defaults, as without
+    assert weighted["raw_errors"] != plain["raw_errors"]
+
+
 def test_the_bootstrap_resamples_whole_runs():
     rng = np.random.default_rng
     # two runs of 100 errors each, one of 1° and one of 10°: a resample draws both runs
