@@ -108,9 +108,9 @@ class ModelConfig:
         literal max_j w(o_j), under which a newer incongruent object ties with a
         saturated one only once its own weight is 1.0 in double precision, 21 frames
         (0.42 s) after its incongruence began, and an older incongruent object holds the
-        focus meanwhile. 1e-3 ties it on its 6th incongruent frame (w = 0.99939): §IV-B's
-        reading that the newest incongruent object is the one to face, a frame after it
-        crosses the threshold.
+        focus meanwhile. 1e-3 ties it on its 6th incongruent frame (w = 0.99939), a frame
+        after it crosses the 0.98 threshold; what that did at the label level and in the
+        closed loop is in ``docs/cosim-variants.md``.
     unperceived : {"keep", "category"}
         A frame on which every expert reports ∅ for a present object (silent and out of
         view, or an error to ∅ while unseen). ``"keep"`` (default): it carries no
