@@ -403,11 +403,19 @@ def register(subparsers) -> None:
                         help="write video.mp4 of run 0 of the first strategy")
     parser.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
                         dest="options", help="a model option (see dwmod reproduce --help-options)")
+    parser.add_argument("--localisation", action="append", default=[], metavar="OPTION=VALUE",
+                        help="an option of the localisation expert's cues, a field of "
+                             "robot.localisation.LocaliserConfig (e.g. noise_weighting=true)")
+    parser.add_argument("--tracking", action="append", default=[], metavar="OPTION=VALUE",
+                        help="an option of its tracker, a field of "
+                             "robot.localisation.TrackerConfig (angles in radians)")
     parser.set_defaults(func=run)
 
 
 def _validate(args):
+    from robot.localisation import LocaliserConfig, TrackerConfig
     from sim.cosim import CosimConfig
+    from sim.options import parse_pairs
     from sim.reproduce import parse_options, parse_strategies
 
     load_plugins(args.plugins)
@@ -422,6 +430,10 @@ def _validate(args):
     if args.error_rate is not None and not 0.0 <= args.error_rate <= 1.0:
         raise InputError("command line", "--error-rate", f"must be in [0, 1], got {args.error_rate:g}")
     model = parse_options(args.options)
+    # the sampling rate and the frame length are the loop's
+    localisation = parse_pairs(args.localisation, LocaliserConfig, "--localisation",
+                               fixed=("fs", "frame_s"))
+    tracking = parse_pairs(args.tracking, TrackerConfig, "--tracking", fixed=("frame_s",))
     scenario = load_scenario(args.scenario)
     if args.error_rate is not None:
         scenario = scenario.with_error_rate(args.error_rate)
@@ -432,7 +444,8 @@ def _validate(args):
     check_writable(args.out, files=_products(args.out))
     from sim.cosim import _one_rate
 
-    config = CosimConfig(model=model, camera_every=args.camera_every, localiser=args.localiser)
+    config = CosimConfig(model=model, camera_every=args.camera_every, localiser=args.localiser,
+                         localisation=localisation, tracking=tracking)
     try:
         rates = scenario.error_rate_table()
         for m, modality in enumerate(scenario.modalities):

@@ -18,13 +18,13 @@ import io
 import json
 import math
 import sys
-import typing
 from dataclasses import asdict, fields
 
 import numpy as np
 
 from dwmod import ModelConfig, __version__
 from sim.errors import InputError
+from sim.options import option_type, parse_pairs
 from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
 from sim.plugins import add_plugin_argument, load_plugins
 from sim.scenario import Scenario, bundled_scenario_path, count_moves, load_scenario
@@ -88,49 +88,9 @@ def parse_strategies(text: str) -> list[str]:
 
 
 def parse_options(pairs: list[str]) -> ModelConfig:
-    """``["idle=rest", "window_frames=20"]`` → a validated :class:`ModelConfig`."""
-    known = {f.name: f for f in fields(ModelConfig)}
-    values: dict[str, object] = {}
-    for pair in pairs:
-        key, sep, text = pair.partition("=")
-        field_name = f"--set {key}"
-        if not sep:
-            raise InputError("command line", "--set", f"expected OPTION=VALUE, got {pair!r}")
-        if key not in known:
-            raise InputError("command line", field_name,
-                             f"unknown model option; known: {', '.join(known)}")
-        kind, optional = _option_type(key)
-        try:
-            if optional and text.lower() == "none":
-                values[key] = None
-            elif kind is bool:
-                if text.lower() not in ("true", "false"):
-                    raise ValueError
-                values[key] = text.lower() == "true"
-            else:
-                values[key] = kind(text)
-        except ValueError:
-            what = {bool: "true or false", int: "an integer", float: "a number"}[kind]
-            raise InputError("command line", field_name,
-                             f"{text!r} is not {what}" + (" or none" if optional else "")) from None
-    try:
-        return ModelConfig(**values)
-    except ValueError as error:
-        raise InputError("command line", "--set", str(error)) from None
-
-
-def _option_type(name: str) -> tuple[type, bool]:
-    """The type a model option's value is parsed as (from the field's annotation, so an
-    option added to :class:`dwmod.ModelConfig` is parsed by its type, not by its default's),
-    and whether it may be ``None``."""
-    hint = typing.get_type_hints(ModelConfig)[name]
-    args = [a for a in typing.get_args(hint) if a is not type(None)]
-    optional = len(args) < len(typing.get_args(hint))
-    kind = args[0] if optional and len(args) == 1 else hint
-    if kind not in (bool, int, float, str):
-        raise TypeError(f"ModelConfig.{name}: --set parses bool, int, float and str options "
-                        f"(or one of them or None), not {hint}")
-    return kind, optional
+    """``["idle=rest", "window_frames=20"]`` → a validated :class:`ModelConfig`
+    (:func:`sim.options.parse_pairs`)."""
+    return parse_pairs(pairs, ModelConfig, "--set", noun="model option")
 
 
 def options_help() -> str:
@@ -138,7 +98,7 @@ def options_help() -> str:
     choices = ModelConfig.choices()
     width = max(len(f.name) for f in fields(ModelConfig)) + 1
     for f in fields(ModelConfig):
-        kind, optional = _option_type(f.name)
+        kind, optional = option_type(ModelConfig, f.name)
         allowed = " | ".join(choices[f.name]) if f.name in choices \
             else kind.__name__ + (" | none" if optional else "")
         lines.append(f"  {f.name:<{width}} default {f.default!s:<12} {allowed}")

@@ -594,6 +594,12 @@ def test_the_scenario_sets_the_camera_rate_unless_told_otherwise(tmp_path, capsy
     (["--error-rate", "2"], "--error-rate: must be in [0, 1]"),
     (["--strategy", "dynamic,reflex,dynamic"], "--strategy: strategy 'dynamic' given twice"),
     (["--out", ""], "--out: must name a folder, got an empty string"),
+    (["--localisation", "fs=8000"], "--localisation fs: set by the command itself"),
+    (["--localisation", "band_hz=1"], "--localisation band_hz: not settable from the command"),
+    (["--localisation", "weighting=true"], "--localisation weighting: unknown option; known: "),
+    (["--localisation", "min_peak=5"], "--localisation: min_peak must be"),
+    (["--tracking", "gate=wide"], "--tracking gate: 'wide' is not a number"),
+    (["--tracking", "frame_s=0.01"], "--tracking frame_s: set by the command itself"),
 ])
 def test_bad_command_line_fails_before_any_work(tmp_path, short_file, capsys, args, field):
     assert cosim(tmp_path, short_file, *args) == 2
@@ -753,6 +759,17 @@ def test_the_localisation_experts_options_reach_the_loop(short):
         sim.close()
     with pytest.raises(TypeError, match="CosimConfig.localisation must be a robot.localisation"):
         CosimConfig(localisation={"noise_weighting": True})
+
+
+def test_the_command_line_sets_the_localisation_experts_options(short_file):
+    from sim.cli import build_parser
+    from sim.cosim_run import _validate
+
+    argv = ["cosim", str(short_file), "--localisation", "noise_weighting=true",
+            "--localisation", "min_peak=0.2", "--tracking", "confirm_hits=2"]
+    _, _, config, _ = _validate(build_parser(argv).parse_args(argv))
+    assert config.localisation.noise_weighting and config.localisation.min_peak == 0.2
+    assert config.tracking.confirm_hits == 2
 
 
 def test_the_label_level_with_the_neck_counts_the_orders_not_the_yaw():
