@@ -98,9 +98,13 @@ def options_help() -> str:
     choices = ModelConfig.choices()
     width = max(len(f.name) for f in fields(ModelConfig)) + 1
     for f in fields(ModelConfig):
-        kind, optional = option_type(ModelConfig, f.name)
-        allowed = " | ".join(choices[f.name]) if f.name in choices \
-            else kind.__name__ + (" | none" if optional else "")
+        parsed = option_type(ModelConfig, f.name)
+        if f.name in choices:
+            allowed = " | ".join(choices[f.name])
+        elif parsed is None:
+            allowed = "(not settable from the command line)"
+        else:
+            allowed = parsed[0].__name__ + (" | none" if parsed[1] else "")
         lines.append(f"  {f.name:<{width}} default {f.default!s:<12} {allowed}")
     lines.append("Each option is documented, with the reason for its default, in "
                  "dwmod/config.py (ModelConfig).")
