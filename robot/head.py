@@ -15,6 +15,7 @@ the head's azimuth in the world frame (counter-clockwise from +x).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from importlib import resources
@@ -63,10 +64,13 @@ class JointLimits(NamedTuple):
     velocity: float
 
 
+@functools.cache
 def yaw_joint_limits() -> JointLimits:
     """The neck pan joint's limits, read from the URDF without loading it into a world
     (for whoever models the head's turns elsewhere, such as the label-level twin of
-    ``dwmod cosim``); :class:`Head` reads the same from PyBullet."""
+    ``dwmod cosim``, and for :class:`sim.world.World`'s check of a scenario's head speed);
+    :class:`Head` reads the same from PyBullet. Read once per process: the URDF is package
+    data."""
     root = ElementTree.fromstring(_urdf_resource().read_text(encoding="utf-8"))
     limit = root.find(f"joint[@name='{YAW_JOINT}']/limit")
     return JointLimits(float(limit.get("lower")), float(limit.get("upper")),
