@@ -29,6 +29,9 @@ from dwmod.categories import CategorySpace
 from dwmod.config import ModelConfig
 from dwmod.weights import Strategy, StrategyInputs, make_strategy
 
+#: The selection rank of a slot that does not contend for the focus (see step).
+_BELOW_ANY_RANK = np.iinfo(np.int64).min
+
 
 @dataclass(frozen=True)
 class Observations:
@@ -165,7 +168,7 @@ class DynamicWeighting:
         self.motor = np.full(B, self.rest_azimuth)
         self.frame = 0
         self._flat_runs = np.arange(B)                     # + category * B: flat (C, B) index
-        self._rank_scale = float(2 ** 52)
+        self._slot_index = np.arange(J)[:, None]           # == focus: the focus's slot
         if self.config.labelling == "window":
             L = int(self._sizes.max())
             W = self.config.window_frames
@@ -173,8 +176,13 @@ class DynamicWeighting:
             # Narrow integers when the vote keys fit (see _window_labels): less to move.
             self._vote_dtype = np.int16 if (2 * W + 2) * (L + 1) < 2 ** 15 else np.int64
             self._ring = np.full((W, J, M, B), L, dtype=self._vote_dtype)
-            self._votes = np.zeros((J, M, L + 1, B), dtype=self._vote_dtype)
-            self._votes[:, :, L] = W
+            # Votes per label, the label axis first: every per-frame array of the vote
+            # is contiguous, (L + 1, J, M, B) or a (J, M, B) row of it.
+            self._votes = np.zeros((L + 1, J, M, B), dtype=self._vote_dtype)
+            self._votes[L] = W
+            self._labels_axis = np.arange(L + 1, dtype=self._vote_dtype)[:, None, None, None]
+            # the tie-break term of the majority key (see _window_labels)
+            self._lower_first = (L - 1) - self._labels_axis[:L]
 
     # Batch-first views of the state, for users and tests.
     @property
@@ -230,10 +238,10 @@ class DynamicWeighting:
         self._n[:, rows] = 0
         self._was_active[:, rows] = False
         if self.config.labelling == "window":
-            L = self._votes.shape[2] - 1
+            L = self._votes.shape[0] - 1
             self._ring[..., rows] = L
             self._votes[..., rows] = 0
-            self._votes[:, :, L, rows] = self.config.window_frames
+            self._votes[L, ..., rows] = self.config.window_frames
 
     def retire(self, slots: np.ndarray) -> None:
         """Free object slots for new objects, keeping what their objects taught.
@@ -264,31 +272,32 @@ class DynamicWeighting:
         lost = holding & mask[np.maximum(self.focus, 0), self._runs]
         self.focus[lost] = -1
         if self.config.labelling == "window":
-            L = self._votes.shape[2] - 1
+            L = self._votes.shape[0] - 1
             j, b = np.nonzero(mask)
             self._ring[:, j, :, b] = L
-            self._votes[j, :, :, b] = 0
-            self._votes[j, :, L, b] = self.config.window_frames
+            self._votes[:, j, :, b] = 0
+            self._votes[L, j, :, b] = self.config.window_frames
 
     # ------------------------------------------------------------------ one frame
     def step(self, obs: Observations) -> MotorOrder:
         """Advance every run by one frame (Algorithm 1) and return the motor order."""
         cfg = self.config
-        labels, present, active, azimuth = self._inputs(obs)
+        labels, sensed, present, active, azimuth = self._inputs(obs)
         self._present = present
 
         # Eq. (4): the category of each present object; absent objects keep theirs.
         if cfg.labelling == "window":
-            sensed = (np.ones(labels.shape, dtype=bool) if obs.sensed is None
-                      else np.asarray(obs.sensed, dtype=bool).transpose(1, 2, 0))
+            sensed = (np.ones(labels.shape, dtype=bool) if sensed is None
+                      else sensed.astype(bool, copy=False).transpose(1, 2, 0))
             labels = self._window_labels(labels, present, sensed)
         observed = self._encode(labels)
         perceived = observed != 0                  # at least one expert gave a label
-        self._member |= present & perceived
-        update = present & self._member
-        if cfg.unperceived == "keep":
-            update &= perceived
-        changed = update & (observed != self._category)
+        present_perceived = present & perceived
+        self._member |= present_perceived
+        # present & member, less the unperceived: present_perceived, as all of them are members
+        update = present_perceived if cfg.unperceived == "keep" else present & self._member
+        if cfg.time_index == "category":
+            changed = update & (observed != self._category)
         np.copyto(self._category, observed, where=update)
 
         # Eq. (5): |c| and N_i over the current environment.
@@ -354,14 +363,17 @@ class DynamicWeighting:
         candidates = np.where(present & eligible, weights, -np.inf)
         best_weight = np.maximum.reduce(candidates, axis=0)
         triggered = best_weight > cfg.threshold
-        contenders = (candidates > cfg.threshold if cfg.selection == "newest"
-                      else candidates >= best_weight - cfg.tie_tolerance)
+        if cfg.selection == "newest":
+            contenders = candidates > cfg.threshold
+        else:  # (x - 0.0 is x: no subtraction for the default tolerance)
+            contenders = candidates >= (best_weight - cfg.tie_tolerance if cfg.tie_tolerance
+                                        else best_weight)
         # The contender whose state began last (smallest n); ties keep the focus, then
-        # go to the lowest slot.
-        rank = np.where(contenders, self._rank_scale - 2.0 * self._n, 0.0)
-        holding = self.focus >= 0
-        rank[self.focus[holding], self._runs[holding]] += 1.0
-        best = np.argmax(rank, axis=0)
+        # go to the lowest slot: the largest -2n + [slot holds the focus] (integers, exact),
+        # with non-contenders below every contender.
+        rank = np.where(contenders, -2 * self._n, _BELOW_ANY_RANK)
+        rank += self._slot_index == self.focus           # focus -1 (none) matches no slot
+        best = rank.argmax(axis=0)  # the method: np.argmax's wrapper costs more than the work
         target = azimuth[best, self._runs]
         if cfg.idle == "hold":
             # θ_m[n] = θ_j if w(o_j)[n] > 0.98, else θ_m[n-1]
@@ -377,7 +389,8 @@ class DynamicWeighting:
 
     # ------------------------------------------------------------------ helpers
     def _inputs(self, obs: Observations):
-        """Validated inputs, objects first: labels ``(J, M, B)``, the rest ``(J, B)``."""
+        """Validated inputs, objects first: labels ``(J, M, B)``, the rest ``(J, B)``;
+        sensed as given, batch-first (``None`` if not given)."""
         B, J, M = self.n_runs, self.n_objects, self.space.n_modalities
         labels = np.asarray(obs.labels)
         if labels.shape != (B, J, M):
@@ -388,10 +401,13 @@ class DynamicWeighting:
             if value.shape != (B, J):
                 raise ValueError(f"{name} must have shape {(B, J)}, got {value.shape}")
             arrays.append(value.T)
-        if not np.issubdtype(labels.dtype, np.integer):
+        # np.issubdtype(labels.dtype, np.integer), without its overhead
+        integer_labels = issubclass(labels.dtype.type, np.integer)
+        if not integer_labels:
             raise ValueError(f"labels must be integers (label indices), got {labels.dtype}")
-        if obs.sensed is not None and np.shape(obs.sensed) != (B, J, M):
-            raise ValueError(f"sensed must have shape {(B, J, M)}, got {np.shape(obs.sensed)}")
+        sensed = None if obs.sensed is None else np.asarray(obs.sensed)
+        if sensed is not None and sensed.shape != (B, J, M):
+            raise ValueError(f"sensed must have shape {(B, J, M)}, got {sensed.shape}")
         labels = labels.transpose(1, 2, 0)
         if np.minimum.reduce(labels, axis=None) < 0 \
                 or np.logical_or.reduce(labels >= self._sizes, axis=None):
@@ -400,7 +416,7 @@ class DynamicWeighting:
             )
         present = arrays[0].astype(bool, copy=False)
         active = present & arrays[1].astype(bool, copy=False)
-        return labels, present, active, arrays[2].astype(float, copy=False)
+        return labels, sensed, present, active, arrays[2].astype(float, copy=False)
 
     def _encode(self, labels: np.ndarray) -> np.ndarray:
         """Category codes of ``(J, M, B)`` labels, ``(J, B)`` int64 (Eq. 4)."""
@@ -413,30 +429,32 @@ class DynamicWeighting:
                        sensed: np.ndarray) -> np.ndarray:
         """Per modality, the majority label of the last frames (``labelling="window"``)."""
         W = self.config.window_frames
-        L = self._votes.shape[2] - 1
+        L = self._votes.shape[0] - 1
         slot = self.frame % W
-        vote = np.where(present[:, None] & sensed, labels, L).astype(self._vote_dtype, copy=False)
-        labels_axis = np.arange(L + 1, dtype=self._vote_dtype)[:, None]
-        this_frame = vote[:, :, None] == labels_axis                # (J, M, L + 1, B)
+        voting = present[:, None] & sensed                           # (J, M, B)
+        vote = np.where(voting, labels, L).astype(self._vote_dtype, copy=False)
+        this_frame = vote == self._labels_axis                       # (L + 1, J, M, B)
         self._votes += this_frame
-        self._votes -= self._ring[slot][:, :, None] == labels_axis
+        self._votes -= self._ring[slot] == self._labels_axis
         self._ring[slot] = vote
         # An expert with no input (out of view, silence) reports ∅ at once and its
         # window starts afresh when the input comes back.
         # (A window that holds no vote, all L, has nothing to forget.)
-        forget = present[:, None] & ~sensed & (self._votes[:, :, L] < W)   # (J, M, B)
+        # present and not sensed: present ^ voting, as voting is within present
+        forget = (present[:, None] ^ voting) & (self._votes[L] < W)   # (J, M, B)
         if np.logical_or.reduce(forget, axis=None):
             self._ring[:, forget] = L
-            # an empty window: no label voted, all W frames "no vote" (the label axis last)
-            self._votes.transpose(0, 1, 3, 2)[forget] = np.eye(1, L + 1, L, dtype=int)[0] * W
+            # an empty window: no label voted, all W frames "no vote"
+            self._votes[:, forget] = 0
+            self._votes[L, forget] = W
         # Majority over the window; a tie goes to this frame's label, then to the lower
         # label: the largest key (2 votes + this frame) * L + (L - 1 - label) wins (a max
         # over the label axis is several times faster than an argmax over it).
-        key = self._votes[:, :, :L] * 2
-        key += this_frame[:, :, :L]
+        key = self._votes[:L] * 2
+        key += this_frame[:L]
         key *= L
-        key += (L - 1 - labels_axis[:L])
-        winner = (L - 1) - np.maximum.reduce(key, axis=2) % L
+        key += self._lower_first
+        winner = (L - 1) - np.maximum.reduce(key, axis=0) % L
         return np.where(sensed, winner, 0)
 
     def _now(self, table: np.ndarray) -> np.ndarray:
