@@ -173,8 +173,11 @@ class DynamicWeighting:
             L = int(self._sizes.max())
             W = self.config.window_frames
             # Ring of the last W frames' votes; L marks "no vote on that frame".
-            # Narrow integers when the vote keys fit (see _window_labels): less to move.
-            self._vote_dtype = np.int16 if (2 * W + 2) * (L + 1) < 2 ** 15 else np.int64
+            # Narrow integers when the vote keys fit (see _window_labels): less to move,
+            # and bytes add the one-hot votes (bools as bytes) without a cast.
+            keys = (2 * W + 2) * (L + 1)
+            self._vote_dtype = (np.uint8 if keys < 2 ** 8 else np.int16 if keys < 2 ** 15
+                                else np.int64)
             self._ring = np.full((W, J, M, B), L, dtype=self._vote_dtype)
             # Votes per label, the label axis first: every per-frame array of the vote
             # is contiguous, (L + 1, J, M, B) or a (J, M, B) row of it.
@@ -353,8 +356,8 @@ class DynamicWeighting:
             raise ValueError(f"{type(self.strategy).__name__}.weights must return shape "
                              f"(n_runs, n_objects) = {(self.n_runs, self.n_objects)}, "
                              f"got {weights.shape}")
-        # written as "not within" so that a NaN weight is refused too
-        if not np.logical_and.reduce(np.abs(weights) <= 1.0, axis=None):
+        # written as "not within" so that a NaN weight is refused too (the max is NaN)
+        if not np.maximum.reduce(np.abs(weights), axis=None) <= 1.0:
             raise ValueError(f"{type(self.strategy).__name__}.weights must be in [-1, 1] "
                              f"(NaN is not)")
         weights = np.where(eligible, weights.T, -1.0)
@@ -433,9 +436,10 @@ class DynamicWeighting:
         slot = self.frame % W
         voting = present[:, None] & sensed                           # (J, M, B)
         vote = np.where(voting, labels, L).astype(self._vote_dtype, copy=False)
-        this_frame = vote == self._labels_axis                       # (L + 1, J, M, B)
+        # one-hot votes, the bools as 0/1 bytes (a view), (L + 1, J, M, B)
+        this_frame = (vote == self._labels_axis).view(np.uint8)
         self._votes += this_frame
-        self._votes -= self._ring[slot] == self._labels_axis
+        self._votes -= (self._ring[slot] == self._labels_axis).view(np.uint8)
         self._ring[slot] = vote
         # An expert with no input (out of view, silence) reports ∅ at once and its
         # window starts afresh when the input comes back.

@@ -119,7 +119,7 @@ class DynamicStrategy(Strategy):
     _TABLE = dynamic_weight(np.arange(_N_MAX + 1), np.ones(_N_MAX + 1, dtype=bool))
 
     def weights(self, inputs: StrategyInputs) -> np.ndarray:
-        s = self._TABLE[np.minimum(inputs.n, self._N_MAX)]
+        s = self._TABLE.take(np.minimum(inputs.n, self._N_MAX))   # the method: cheaper than []
         return np.where(inputs.incongruent, s, -s)
 
 
