@@ -144,7 +144,7 @@ class DynamicWeighting:
         self.config = config or ModelConfig()
         self.rest_azimuth = float(rest_azimuth)
         self._runs = np.arange(self.n_runs)
-        self._sizes = np.asarray(self.space.label_counts)[:, None]        # (M, 1)
+        self._sizes = np.asarray(self.space.label_counts)                 # (M,)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -305,11 +305,12 @@ class DynamicWeighting:
 
         # Eq. (5): |c| and N_i over the current environment.
         counted = self._counted_mask()
+        flat = self._flat_categories()
         if cfg.count == "observations":
-            self._accumulate(self._memory, self._category_histogram(update), np.add)
+            self._accumulate(self._memory, self._category_histogram(update, flat), np.add)
             counts = self._now(self._memory)
         else:
-            counts = self._category_histogram(counted)
+            counts = self._category_histogram(counted, flat)
             if self._has_memory:
                 counts = counts + self._now(self._memory)
         if cfg.pool_similar and self._has_memory:
@@ -322,7 +323,8 @@ class DynamicWeighting:
         n_categories = np.add.reduce(held, axis=0)
 
         # Eq. (7)-(8): p(c) < K with K = 1/|C|, i.e. |c| |C| < N (exact, in counts).
-        size = counts.reshape(-1)[self._flat_runs + self.n_runs * np.maximum(self._category, 0)]
+        # (a slot without a category, -1, reads category 0: it is no member, masked below)
+        size = counts.reshape(-1)[np.maximum(flat, self._flat_runs)]
         if cfg.count == "others":
             # The object against the others: |c| - 1 of the N - 1 other objects.
             size = size - counted
@@ -411,12 +413,13 @@ class DynamicWeighting:
         sensed = None if obs.sensed is None else np.asarray(obs.sensed)
         if sensed is not None and sensed.shape != (B, J, M):
             raise ValueError(f"sensed must have shape {(B, J, M)}, got {sensed.shape}")
-        labels = labels.transpose(1, 2, 0)
+        # checked batch-first: the caller's array, often contiguous, modalities last
         if np.minimum.reduce(labels, axis=None) < 0 \
                 or np.logical_or.reduce(labels >= self._sizes, axis=None):
             raise ValueError(
                 f"labels must be in [0, label_counts) = {self.space.label_counts} per modality"
             )
+        labels = labels.transpose(1, 2, 0)
         present = arrays[0].astype(bool, copy=False)
         active = present & arrays[1].astype(bool, copy=False)
         return labels, sensed, present, active, arrays[2].astype(float, copy=False)
@@ -459,7 +462,8 @@ class DynamicWeighting:
         key *= L
         key += self._lower_first
         winner = (L - 1) - np.maximum.reduce(key, axis=0) % L
-        return np.where(sensed, winner, 0)
+        winner *= sensed.view(np.uint8)                   # 0 (∅) where not sensed; bytes: no cast
+        return winner
 
     def _now(self, table: np.ndarray) -> np.ndarray:
         """The current environment's row of an ``(E, C, B)`` table, ``(C, B)`` (a view
@@ -476,11 +480,19 @@ class DynamicWeighting:
             rows = (self.environment, slice(None), self._runs)
             table[rows] = op(table[rows], values.T)
 
-    def _category_histogram(self, mask: np.ndarray) -> np.ndarray:
-        """Number of masked objects in each category, ``(C, B)`` int."""
+    def _flat_categories(self) -> np.ndarray:
+        """Index of each slot's category in a flat ``(C, B)`` table, ``(J, B)``;
+        ``b - B`` for a slot without a category."""
+        return self._category * self.n_runs + self._flat_runs
+
+    def _category_histogram(self, mask: np.ndarray, flat: np.ndarray | None = None) -> np.ndarray:
+        """Number of masked objects in each category, ``(C, B)`` int; ``flat`` is
+        :meth:`_flat_categories` if the caller has it."""
         B, C = self.n_runs, self.space.n_categories
+        if flat is None:
+            flat = self._flat_categories()
         dump = C * B  # masked-out slots land in one extra bin, dropped
-        flat = np.where(mask, self._category * B + self._flat_runs, dump).ravel()
+        flat = np.where(mask, flat, dump).ravel()
         return np.bincount(flat, minlength=dump + 1)[:dump].reshape(C, B)
 
     def _counted_mask(self) -> np.ndarray:
