@@ -756,7 +756,9 @@ def gated_assignment(cost: list[list[float]], gate2: float) -> list[tuple[int, i
     of ``1e6 gate2`` (:func:`scipy.optimize.linear_sum_assignment`), then drops those pairs:
     it first maximises the number of gated pairs, then minimises their cost. When no track
     and no measurement is in more than one gated pair (well-separated sources), that
-    optimum is exactly the set of gated pairs, which is returned without the solver.
+    optimum is exactly the set of gated pairs, which is returned without the solver; so is
+    the one pair of least cost when there is one track or one measurement (a source heard
+    by several tracks), unless another pair has the same cost.
 
     References
     ----------
@@ -769,6 +771,14 @@ def gated_assignment(cost: list[list[float]], gate2: float) -> list[tuple[int, i
     cols = [m for _, m in allowed]
     if len(set(rows)) == len(rows) and len(set(cols)) == len(cols):
         return allowed
+    if len(cost) == 1 or len(cost[0]) == 1:
+        # one track or one measurement: the solver's one row is this row or this column,
+        # whose costs it compares as they are (no penalty added in): its pair is the gated
+        # one of least cost, when no other has the same
+        costs = [cost[t][m] for t, m in allowed]
+        least = min(costs)
+        if costs.count(least) == 1:
+            return [allowed[costs.index(least)]]
     penalty = 1e6 * gate2
     rows, cols = linear_sum_assignment(np.array(
         [[d2 if d2 < gate2 else penalty for d2 in row] for row in cost]))
