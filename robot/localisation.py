@@ -602,29 +602,28 @@ class CueEstimator:
         highest point within ``locate_window_s`` of the maximum.
 
         The few peaks are refined in Python floats: numpy's per-call overhead would exceed
-        the arithmetic on 1-3 values many times over.
+        the arithmetic on 1-3 values many times over. Only the values they need leave the
+        arrays (the maxima, and three points around each peak kept).
         """
         cfg = self.config
         inner = correlation[1:-1]
         is_peak = (inner > correlation[:-2]) & (inner >= correlation[2:]) & (inner >= cfg.min_peak)
-        candidates = (is_peak.nonzero()[0] + 1).tolist()
-        if not candidates:
+        lags = is_peak.nonzero()[0] + 1
+        if not lags.size:
             return np.zeros(0), np.zeros(0)
-        r = correlation.tolist()
-        candidates.sort(key=r.__getitem__)
-        candidates.reverse()  # highest first (ties: the later lag first)
-        lowest = cfg.relative_peak * r[candidates[0]]
-        where = r if locate is None else locate.tolist()
-        last = len(r) - 2
+        # highest first (ties: the later lag first)
+        peaks = sorted(zip(correlation[lags].tolist(), lags.tolist()), reverse=True)
+        lowest = cfg.relative_peak * peaks[0][0]
+        where = correlation if locate is None else locate
+        last = correlation.size - 2
         itd, height = [], []
-        for c in candidates[:cfg.max_sources]:
-            if r[c] < lowest:
+        for peak, c in peaks[:cfg.max_sources]:
+            if peak < lowest:
                 break
-            peak = r[c]
             if locate is not None:
                 lo, hi = max(1, c - self._locate_points), min(last, c + self._locate_points)
-                c = max(range(lo, hi + 1), key=where.__getitem__)
-            y0, y1, y2 = where[c - 1], where[c], where[c + 1]
+                c = lo + int(np.argmax(locate[lo:hi + 1]))  # the first of equal maxima
+            y0, y1, y2 = where[c - 1:c + 2].tolist()
             curvature = y0 - 2.0 * y1 + y2
             # parabola vertex: delta = (y0 - y2) / (2 (y0 - 2 y1 + y2))
             delta = 0.5 * (y0 - y2) / curvature if curvature < 0.0 else 0.0
