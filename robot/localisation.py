@@ -65,6 +65,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from operator import attrgetter
 
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
@@ -1165,23 +1166,24 @@ class AzimuthTracker:
             elif self._frame - track.last_update_frame > max_silent:
                 continue
             kept.append(track)
-        # merge confirmed tracks that have converged onto one source
+        # merge confirmed tracks that have converged onto one source: the confirmed come
+        # first, oldest first, and each is compared with the azimuths of those kept before it
         kept.sort(key=lambda track: (track.id == 0, track.born_frame))
-        merged: list[tuple[_TrackState, float]] = []
+        self._tracks, confirmed = [], []
         for track in kept:
-            azimuth = track.kf.x.item(0)
-            duplicate = track.id and any(
-                other.id and abs(bm.wrap_angle_float(azimuth - other_azimuth)) < cfg.merge_distance
-                for other, other_azimuth in merged)
-            if not duplicate:
-                merged.append((track, azimuth))
-        self._tracks = [track for track, _ in merged]
+            if track.id:
+                azimuth = track.kf.x.item(0)
+                if any(abs(bm.wrap_angle_float(azimuth - other)) < cfg.merge_distance
+                       for other in confirmed):
+                    continue
+                confirmed.append(azimuth)
+            self._tracks.append(track)
 
     def tracks(self) -> tuple[Track, ...]:
         """The confirmed tracks now, by id."""
         dt = self.config.frame_s
         out = []
-        for track in sorted((t for t in self._tracks if t.id), key=lambda t: t.id):
+        for track in sorted([t for t in self._tracks if t.id], key=attrgetter("id")):
             (azimuth,), (rate,) = track.kf.x.tolist()
             out.append(Track(id=track.id, azimuth_world=bm.wrap_angle_float(azimuth),
                              variance=track.kf.P.item(0), rate=rate,
