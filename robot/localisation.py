@@ -65,6 +65,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from operator import attrgetter
 
 import numpy as np
 from filterpy.common import Q_discrete_white_noise
@@ -602,29 +603,28 @@ class CueEstimator:
         highest point within ``locate_window_s`` of the maximum.
 
         The few peaks are refined in Python floats: numpy's per-call overhead would exceed
-        the arithmetic on 1-3 values many times over.
+        the arithmetic on 1-3 values many times over. Only the values they need leave the
+        arrays (the maxima, and three points around each peak kept).
         """
         cfg = self.config
         inner = correlation[1:-1]
         is_peak = (inner > correlation[:-2]) & (inner >= correlation[2:]) & (inner >= cfg.min_peak)
-        candidates = (is_peak.nonzero()[0] + 1).tolist()
-        if not candidates:
+        lags = is_peak.nonzero()[0] + 1
+        if not lags.size:
             return np.zeros(0), np.zeros(0)
-        r = correlation.tolist()
-        candidates.sort(key=r.__getitem__)
-        candidates.reverse()  # highest first (ties: the later lag first)
-        lowest = cfg.relative_peak * r[candidates[0]]
-        where = r if locate is None else locate.tolist()
-        last = len(r) - 2
+        # highest first (ties: the later lag first)
+        peaks = sorted(zip(correlation[lags].tolist(), lags.tolist()), reverse=True)
+        lowest = cfg.relative_peak * peaks[0][0]
+        where = correlation if locate is None else locate
+        last = correlation.size - 2
         itd, height = [], []
-        for c in candidates[:cfg.max_sources]:
-            if r[c] < lowest:
+        for peak, c in peaks[:cfg.max_sources]:
+            if peak < lowest:
                 break
-            peak = r[c]
             if locate is not None:
                 lo, hi = max(1, c - self._locate_points), min(last, c + self._locate_points)
-                c = max(range(lo, hi + 1), key=where.__getitem__)
-            y0, y1, y2 = where[c - 1], where[c], where[c + 1]
+                c = lo + int(np.argmax(locate[lo:hi + 1]))  # the first of equal maxima
+            y0, y1, y2 = where[c - 1:c + 2].tolist()
             curvature = y0 - 2.0 * y1 + y2
             # parabola vertex: delta = (y0 - y2) / (2 (y0 - 2 y1 + y2))
             delta = 0.5 * (y0 - y2) / curvature if curvature < 0.0 else 0.0
@@ -756,7 +756,9 @@ def gated_assignment(cost: list[list[float]], gate2: float) -> list[tuple[int, i
     of ``1e6 gate2`` (:func:`scipy.optimize.linear_sum_assignment`), then drops those pairs:
     it first maximises the number of gated pairs, then minimises their cost. When no track
     and no measurement is in more than one gated pair (well-separated sources), that
-    optimum is exactly the set of gated pairs, which is returned without the solver.
+    optimum is exactly the set of gated pairs, which is returned without the solver; so is
+    the one pair of least cost when there is one track or one measurement (a source heard
+    by several tracks), unless another pair has the same cost.
 
     References
     ----------
@@ -769,6 +771,14 @@ def gated_assignment(cost: list[list[float]], gate2: float) -> list[tuple[int, i
     cols = [m for _, m in allowed]
     if len(set(rows)) == len(rows) and len(set(cols)) == len(cols):
         return allowed
+    if len(cost) == 1 or len(cost[0]) == 1:
+        # one track or one measurement: the solver's one row is this row or this column,
+        # whose costs it compares as they are (no penalty added in): its pair is the gated
+        # one of least cost, when no other has the same
+        costs = [cost[t][m] for t, m in allowed]
+        least = min(costs)
+        if costs.count(least) == 1:
+            return [allowed[costs.index(least)]]
     penalty = 1e6 * gate2
     rows, cols = linear_sum_assignment(np.array(
         [[d2 if d2 < gate2 else penalty for d2 in row] for row in cost]))
@@ -1156,23 +1166,24 @@ class AzimuthTracker:
             elif self._frame - track.last_update_frame > max_silent:
                 continue
             kept.append(track)
-        # merge confirmed tracks that have converged onto one source
+        # merge confirmed tracks that have converged onto one source: the confirmed come
+        # first, oldest first, and each is compared with the azimuths of those kept before it
         kept.sort(key=lambda track: (track.id == 0, track.born_frame))
-        merged: list[tuple[_TrackState, float]] = []
+        self._tracks, confirmed = [], []
         for track in kept:
-            azimuth = track.kf.x.item(0)
-            duplicate = track.id and any(
-                other.id and abs(bm.wrap_angle_float(azimuth - other_azimuth)) < cfg.merge_distance
-                for other, other_azimuth in merged)
-            if not duplicate:
-                merged.append((track, azimuth))
-        self._tracks = [track for track, _ in merged]
+            if track.id:
+                azimuth = track.kf.x.item(0)
+                if any(abs(bm.wrap_angle_float(azimuth - other)) < cfg.merge_distance
+                       for other in confirmed):
+                    continue
+                confirmed.append(azimuth)
+            self._tracks.append(track)
 
     def tracks(self) -> tuple[Track, ...]:
         """The confirmed tracks now, by id."""
         dt = self.config.frame_s
         out = []
-        for track in sorted((t for t in self._tracks if t.id), key=lambda t: t.id):
+        for track in sorted([t for t in self._tracks if t.id], key=attrgetter("id")):
             (azimuth,), (rate,) = track.kf.x.tolist()
             out.append(Track(id=track.id, azimuth_world=bm.wrap_angle_float(azimuth),
                              variance=track.kf.P.item(0), rate=rate,
