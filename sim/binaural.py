@@ -424,6 +424,26 @@ class SofaHead(HeadModel):
         return np.repeat(travel[:, None], 2, axis=1), table[nearest]
 
 
+class _DelayRead(NamedTuple):
+    """How one frame reads the delay lines (:meth:`BinauralRenderer._read_plan`).
+
+    ``contiguous``: ``index`` holds flat indices of windows of ``n + 3`` samples,
+    ``(S, 2, n + 3)``; otherwise the sample ``x_0`` read at each output sample,
+    ``(S, 2, n)``. ``mu`` is the fractional delay, ``(S, 2, 1)`` or ``(S, 2, n)``, with
+    ``mu + 1``, ``mu - 1``, ``mu - 2`` and the Lagrange products
+    ``p = mu (mu - 1)``, ``q = (mu + 1)(mu - 2)``.
+    """
+
+    contiguous: bool
+    index: np.ndarray
+    mu: np.ndarray
+    mu_plus_1: np.ndarray
+    mu_minus_1: np.ndarray
+    mu_minus_2: np.ndarray
+    p: np.ndarray
+    q: np.ndarray
+
+
 class BinauralRenderer:
     """Frame-by-frame binaural synthesis of ``n_sources`` sources at the two ears.
 
@@ -479,6 +499,8 @@ class BinauralRenderer:
         self._all_active = np.ones(self.n_sources)
         self._all_active.setflags(write=False)
         self._window_indices: dict[tuple[int, int], np.ndarray] = {}
+        # the read plan of the last still frame, with the delays and line shape it is for
+        self._still_read: tuple | None = None
         self._previous: tuple | None = None  # geometry, gate and cues at the last frame's end
         self._previous_where: tuple | None = None  # the poses they were computed from
         self._noise_context: np.ndarray | None = None
@@ -643,6 +665,38 @@ class BinauralRenderer:
         linearly from ``delays0`` to ``delays`` (``(S, 2)``) across the frame.
         """
         n = ramp.size
+        if delays is delays0:
+            # a still scene reads where the last still frame read: the same plan
+            still = self._still_read
+            if still is None or still[0] is not delays or still[1] != line.shape:
+                still = (delays, line.shape, self._read_plan(delays0, delays, ramp, line.shape[1]))
+                self._still_read = still
+            plan = still[2]
+        else:
+            plan = self._read_plan(delays0, delays, ramp, line.shape[1])
+        if plan.contiguous:
+            window = line.take(plan.index)
+            taps = [window[..., k:k + n] for k in range(4)]
+        else:
+            source = np.arange(self.n_sources)[:, None, None]
+            taps = [line[source, plan.index + k] for k in (-1, 0, 1, 2)]
+        # Lagrange, order 3, points -1..2: y = p ((mu+1) x_2 - (mu-2) x_-1) / 6
+        #     + q ((mu-1) x_0 - mu x_1) / 2, with p = mu (mu-1), q = (mu+1)(mu-2)
+        outer = plan.mu_plus_1 * taps[3]
+        outer -= plan.mu_minus_2 * taps[0]
+        outer *= plan.p
+        outer /= 6.0
+        inner = plan.mu_minus_1 * taps[1]
+        inner -= plan.mu * taps[2]
+        inner *= plan.q
+        inner /= 2.0
+        return np.add(outer, inner, out=out)
+
+    def _read_plan(self, delays0: np.ndarray, delays: np.ndarray, ramp: np.ndarray,
+                   length: int) -> _DelayRead:
+        """Where a frame reads delay lines of ``length`` samples, and the Lagrange factors of
+        its fractional delays (see :meth:`_delay_lines`)."""
+        n = ramp.size
         # offset(j) = H - d(j), d(j) = d_prev + (d_now - d_prev) w_j; read at j + offset(j)
         if delays is delays0:  # a still scene: one offset, and one mu, across the frame
             offset = (self._max_delay - delays0)[:, :, None]
@@ -651,31 +705,21 @@ class BinauralRenderer:
             offset = (self._max_delay - delays0)[:, :, None] - (delays - delays0)[:, :, None] * ramp
             middle = np.floor(offset[:, :, n // 2])
         mu = offset - middle[:, :, None]
-        if np.minimum.reduce(mu, axis=None) >= -0.5 and np.maximum.reduce(mu, axis=None) < 1.5:
+        contiguous = bool(np.minimum.reduce(mu, axis=None) >= -0.5
+                          and np.maximum.reduce(mu, axis=None) < 1.5)
+        if contiguous:
             # contiguous reads: one window of n + 3 samples per source and ear, gathered from
             # the flattened lines at s L + start + (0 .. n + 2)
             start = middle.astype(np.intp) - 1
-            window = line.take(self._window_index(n, line.shape[1]) + start[:, :, None])
-            taps = [window[..., k:k + n] for k in range(4)]
+            index = self._window_index(n, length) + start[:, :, None]
         else:
             read = np.arange(n) + offset
             base = np.floor(read)
             mu = read - base
             index = base.astype(np.intp)
-            source = np.arange(self.n_sources)[:, None, None]
-            taps = [line[source, index + k] for k in (-1, 0, 1, 2)]
-        # Lagrange, order 3, points -1..2: y = p ((mu+1) x_2 - (mu-2) x_-1) / 6
-        #     + q ((mu-1) x_0 - mu x_1) / 2, with p = mu (mu-1), q = (mu+1)(mu-2)
-        mu1, mu_1, mu_2 = mu + 1.0, mu - 1.0, mu - 2.0
-        outer = mu1 * taps[3]
-        outer -= mu_2 * taps[0]
-        outer *= mu * mu_1  # p
-        outer /= 6.0
-        inner = mu_1 * taps[1]
-        inner -= mu * taps[2]
-        inner *= mu1 * mu_2  # q
-        inner /= 2.0
-        return np.add(outer, inner, out=out)
+        mu_plus_1, mu_minus_1, mu_minus_2 = mu + 1.0, mu - 1.0, mu - 2.0
+        return _DelayRead(contiguous, index, mu, mu_plus_1, mu_minus_1, mu_minus_2,
+                          mu * mu_minus_1, mu_plus_1 * mu_minus_2)
 
     def _window_index(self, n: int, length: int) -> np.ndarray:
         """Flat indices ``s length + j``, ``j = 0 .. n + 2``, shape ``(S, 1, n + 3)``."""
