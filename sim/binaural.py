@@ -615,9 +615,15 @@ class BinauralRenderer:
         block = np.empty((n_rows, context + n))
         block[:, :context] = self._context
         if self.n_sources:
-            emitted = signals * gate[:, None] if gate is gate0 or np.array_equal(gate, gate0) else \
-                signals * (gate0[:, None] + (gate - gate0)[:, None] * ramp)
-            line = np.concatenate([self._history, emitted], axis=1)
+            # the delay line: the history, then this frame's emitted signal
+            line = np.empty((self.n_sources, self._max_delay + n))
+            line[:, :self._max_delay] = self._history
+            # (S values: lists compare them faster than np.array_equal)
+            if gate is gate0 or gate.tolist() == gate0.tolist():
+                np.multiply(signals, gate[:, None], out=line[:, self._max_delay:])
+            else:
+                np.multiply(signals, gate0[:, None] + (gate - gate0)[:, None] * ramp,
+                            out=line[:, self._max_delay:])
             self._history = line[:, n:]
             delayed = block[:n_channels, context:].reshape(self.n_sources, 2, n)
             self._delay_lines(line, delays0, delays, ramp, out=delayed)
@@ -630,7 +636,10 @@ class BinauralRenderer:
         # the previous filters are the current ones in a still scene: one set, no cross-fade
         same = spectra0 is spectra
         # (previous/current filters, ear, bin)
-        ears = np.zeros((1 if same else 2, 2, spectrum.shape[1]), dtype=complex)
+        shape = (1 if same else 2, 2, spectrum.shape[1])
+        # einsum writes every filter set's sums (no need to clear them first), unless there
+        # are no sources
+        ears = np.empty(shape, dtype=complex) if self.n_sources else np.zeros(shape, dtype=complex)
         if self.n_sources:
             per_source = spectrum[:n_channels].reshape(self.n_sources, 2, -1)
             # E_k,e = sum_s X_s,e H_k,s,e for the previous (k = 0) and current (k = 1) filters
