@@ -209,8 +209,8 @@ class Talking(SoundSource):
     def _setup(self) -> None:
         self._syllables_left = 0
         self._phase = 0.0
-        self._glottal_zi = np.zeros((1, 2))
-        self._formant_zi = np.zeros((3, 2))
+        # one cascade: the glottal section, then the three formant resonators
+        self._voice_zi = np.zeros((4, 2))
         self._fricative_zi = np.zeros((1, 2))
         # glottal source spectrum: two real poles, about -12 dB/octave above 100 Hz
         pole = np.exp(-2.0 * np.pi * 100.0 / self.fs)
@@ -244,14 +244,15 @@ class Talking(SoundSource):
         self._phase = float(phase[-1] % 1.0)
         excitation = pulses.astype(float) * np.sqrt(self.fs / f0)
         excitation += 0.05 * rng.standard_normal(n)  # aspiration noise
-        glottal, self._glottal_zi = sps.sosfilt(self._glottal_sos, excitation,
-                                                zi=self._glottal_zi)
         formants = _VOWEL_FORMANTS_HZ[rng.integers(len(_VOWEL_FORMANTS_HZ))] * rng.uniform(
             0.95, 1.05, 3)
         formants[0] *= self.f1_scale
         formants = np.minimum(formants, 0.45 * self.fs)
         sos = _resonator_sos(formants, _FORMANT_BANDWIDTHS_HZ, self.fs)
-        voiced, self._formant_zi = sps.sosfilt(sos, glottal, zi=self._formant_zi)
+        # glottal spectrum, then the formants: sosfilt runs the sections in turn on each
+        # sample, as two calls would, without a second call's overhead
+        voiced, self._voice_zi = sps.sosfilt(np.concatenate([self._glottal_sos, sos]),
+                                             excitation, zi=self._voice_zi)
         # syllable-rate amplitude modulation: raised sine over the syllable
         envelope = np.sin(np.pi * (np.arange(n) + 0.5) / n)
         out = self._color(voiced) * envelope
