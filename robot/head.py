@@ -285,11 +285,14 @@ class Head:
         kinematics call (the three methods below make one each)."""
         head, camera, left, right = self.client.getLinkStates(
             self.body_id, self._frame_links, computeForwardKinematics=True)
-        arrays = (*_pose(head[4], head[5]), *_pose(camera[4], camera[5]),
-                  np.array([left[4], right[4]], dtype=float))
-        for array in arrays:
-            array.flags.writeable = False
-        return HeadFrames(*arrays)
+        # two arrays, and the frames as views of them (read-only like them): each array
+        # made costs about as much as the arithmetic on it, and the loop asks every frame
+        positions = np.array([head[4], camera[4], left[4], right[4]], dtype=float)
+        rotations = np.array([pybullet.getMatrixFromQuaternion(head[5]),
+                              pybullet.getMatrixFromQuaternion(camera[5])],
+                             dtype=float).reshape(2, 3, 3)
+        positions.flags.writeable = rotations.flags.writeable = False
+        return HeadFrames(positions[0], rotations[0], positions[1], rotations[1], positions[2:])
 
     def camera_pose_world(self) -> tuple[np.ndarray, np.ndarray]:
         """Camera link origin, m, shape ``(3,)``, and orientation, shape ``(3, 3)``.

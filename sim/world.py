@@ -101,19 +101,20 @@ class _SceneBody:
         self.spec = spec
         self.uids = uids
         self.offsets = offsets  # (n_parts, 3) part centres in the body frame, m
-        # the flickering parts, and the colour each flickers about
+        # the flickering parts, and the colour each flickers about (plain floats: three
+        # tongues of three channels are cheaper in Python than in numpy)
         self.flame_uids = [uid for uid, _ in flames]
-        self.flame_rgb = np.array([rgb for _, rgb in flames], dtype=float).reshape(-1, 3)
+        self.flame_rgb = [tuple(float(v) for v in rgb) for _, rgb in flames]
         # a sphere holding every part whatever the heading: centre height and radius, m
         self.bounds = bounds
         self.placed: tuple | None = None
         self.rgba = {uid: rgba for uid, rgba in zip(uids, colours)}  # each part's colour now
         self.drawn = True  # whether the renderer draws it (see World._cull)
 
-    def sphere(self) -> tuple[np.ndarray, float]:
+    def sphere(self) -> tuple[tuple[float, float, float], float]:
         """The bounding sphere (world centre, radius) where the body is placed now."""
         x, y, _ = self.placed
-        return np.array([x, y, self.bounds[0]]), self.bounds[1]
+        return (x, y, self.bounds[0]), self.bounds[1]
 
 
 
@@ -281,11 +282,11 @@ class World:
     def source_positions_world(self) -> np.ndarray:
         """Source point of every object at the current frame, world frame, m, shape
         ``(n, 3)``; NaN for absent objects."""
-        positions = np.full((len(self._bodies), 3), np.nan)
-        for k, body in enumerate(self._bodies):
-            if body.placed is not None:  # where _place_bodies put it for this frame
-                positions[k] = body.placed[0], body.placed[1], body.spec.source_height
-        return positions
+        nowhere = (math.nan,) * 3
+        # where _place_bodies put each body for this frame
+        return np.array([nowhere if body.placed is None
+                         else (body.placed[0], body.placed[1], body.spec.source_height)
+                         for body in self._bodies], dtype=float).reshape(-1, 3)
 
     def head_frames(self) -> HeadFrames:
         """The head's link frames at the current frame (:meth:`robot.head.Head.link_frames`),
@@ -552,7 +553,7 @@ class World:
         robot = self.spec.robot_position
         t = self.time_s
         before = (self.frame_index - 1) * self.frame_s  # the last frame's time_s
-        for body, here in zip(self._bodies, self.present()):
+        for body, here in zip(self._bodies, self.present().tolist()):
             if not here:
                 placement = None
             elif body.placed is not None and (body.spec.motion is None
@@ -573,14 +574,11 @@ class World:
             if here and body.flame_uids:
                 self._note_change(body)
                 # flicker: brightness in [0.75, 1], a little more or less yellow
-                draws = self._rng.uniform(size=(len(body.flame_uids), 2))
-                shift = np.zeros_like(body.flame_rgb)
-                shift[:, 1] = 0.24 * draws[:, 1] - 0.12
-                # clipped to [0, 1] (by the ufuncs: np.clip's wrapper costs more than they do)
-                colours = np.minimum(np.maximum(
-                    body.flame_rgb * (0.75 + 0.25 * draws[:, :1]) + shift, 0.0), 1.0)
-                for uid, colour in zip(body.flame_uids, colours.tolist()):
-                    body.rgba[uid] = [*colour, 1.0]
+                draws = self._rng.random((len(body.flame_uids), 2)).tolist()
+                for uid, (r, g, b), (bright, yellow) in zip(body.flame_uids, body.flame_rgb, draws):
+                    scale = 0.75 + 0.25 * bright
+                    colour = (r * scale, g * scale + (0.24 * yellow - 0.12), b * scale)
+                    body.rgba[uid] = [min(max(v, 0.0), 1.0) for v in colour] + [1.0]  # clipped
                     if body.drawn:  # else shown in this colour when it comes into view
                         self.client.changeVisualShape(uid, -1, rgbaColor=body.rgba[uid])
 
