@@ -99,15 +99,15 @@ class AudioLabelExpert:
         if on.shape != (len(classes),) or on.dtype != bool:
             raise ValueError(f"sounding must be a bool array of shape ({len(classes)},) "
                              f"(one per track), got {on.dtype} of shape {on.shape}")
-        out = np.zeros(len(classes), dtype=np.int64)
-        for k, (name, active) in enumerate(zip(classes, on)):
+        out = [0] * len(classes)
+        for k, (name, active) in enumerate(zip(classes, on.tolist())):
             if name is None:
                 continue
             if name not in self._index:
                 raise ValueError(f"source_classes[{k}] = {name!r} is not an audio label; "
                                  f"known: {', '.join(self.labels)}")
             out[k] = self._index[name] if active else 0
-        return out
+        return np.array(out, dtype=np.int64)
 
     def label(self, source_classes: Sequence[str | None], sounding,
               rng: np.random.Generator) -> LabelFrame:

@@ -154,17 +154,24 @@ def corrupt(true: np.ndarray, rate: np.ndarray, n_labels: int, rng: np.random.Ge
     rng : np.random.Generator
     corrupt_empty : bool
 
+    Notes
+    -----
+    Label by label in plain Python: the experts give one label per track, a handful a
+    frame, and a dozen numpy calls on them cost several times the loop.
+
     References
     ----------
     Cohen-Lhyver et al. (2015), Eq. (11).
     """
-    per_label = rate[true] if rate.ndim == 1 else rate
     uniform = rng.random(true.shape)
-    wrong = uniform < per_label
-    if not corrupt_empty:
-        wrong &= true != 0
-    # p(label = true) = 1 − ε (Eq. 11); given u < ε, u / ε is uniform on [0, 1) and picks
-    # one of the n − 1 other labels: true + 1 + floor((u / ε)(n − 1)) (mod n)
-    scaled = np.divide(uniform, per_label, out=np.zeros_like(uniform), where=wrong)
-    pick = np.minimum((scaled * (n_labels - 1)).astype(np.int64), n_labels - 2)
-    return np.where(wrong, (true + 1 + pick) % n_labels, true)
+    per_label = rate.ndim == 1
+    rates = rate.tolist()
+    labels = true.ravel().tolist()
+    for k, (label, u) in enumerate(zip(labels, uniform.ravel().tolist())):
+        eps = rates[label] if per_label else rates
+        if u < eps and (corrupt_empty or label != 0):
+            # p(label = true) = 1 − ε (Eq. 11); given u < ε, u / ε is uniform on [0, 1) and
+            # picks one of the n − 1 other labels: true + 1 + floor((u / ε)(n − 1)) (mod n)
+            pick = min(int(u / eps * (n_labels - 1)), n_labels - 2)
+            labels[k] = (label + 1 + pick) % n_labels
+    return np.array(labels, dtype=np.int64).reshape(true.shape)
