@@ -37,7 +37,7 @@ import numpy as np
 
 from dwmod import DynamicWeighting, ModelConfig, Observations
 from robot.audio_labels import AudioLabelConfig, AudioLabelExpert
-from robot.binaural_model import head_yaw_from_rotation, mirror_azimuth
+from robot.binaural_model import head_yaw_from_rotation, wrap_angle_float
 from robot.localisation import LocalisationExpert, LocaliserConfig, Track, TrackerConfig
 from robot.vision import VisionConfig, VisualLabelExpert
 from sim.binaural import BinauralConfig, BinauralRenderer
@@ -242,10 +242,12 @@ class SoundScene:
 
     def __init__(self, scenario: Scenario, fs: float, levels_db_spl: dict, seeds):
         self.audio = scenario.modalities[scenario.audio_index]
-        self._tracks = [o.labels[scenario.audio_index] for o in scenario.objects]
+        # each object's audio labels as a list: read one item a frame, and a numpy item
+        # costs several times a list's
+        self._tracks = [o.labels[scenario.audio_index].tolist() for o in scenario.objects]
         self._sources = []
         for obj, track, seq in zip(scenario.objects, self._tracks, seeds):
-            classes = sorted({int(k) for k in np.unique(track)} - {0})
+            classes = sorted(set(track) - {0})
             rngs = seq.spawn(len(classes))
             own = dict(obj.body.levels_db_spl) if obj.body is not None else {}
             sources = {}
@@ -260,7 +262,7 @@ class SoundScene:
     def classes_at(self, frame: int) -> list[str | None]:
         """True sound class of each object at ``frame`` (``None`` when silent)."""
         n = min(frame, len(self._tracks[0]) - 1)
-        return [self.audio.labels[int(t[n])] if t[n] else None for t in self._tracks]
+        return [self.audio.labels[t[n]] if t[n] else None for t in self._tracks]
 
     def next_frame(self, frame: int, n_samples: int) -> tuple[np.ndarray, np.ndarray]:
         """Signals ``(n_objects, n_samples)`` in Pa at 1 m, and which objects sound."""
@@ -268,7 +270,7 @@ class SoundScene:
         signals = np.zeros((len(self._sources), n_samples))
         sounding = np.zeros(len(self._sources), dtype=bool)
         for k, (track, sources) in enumerate(zip(self._tracks, self._sources)):
-            label = int(track[n])
+            label = track[n]
             if label:
                 signals[k] = sources[label].next_frame(n_samples)
                 sounding[k] = True
@@ -321,22 +323,25 @@ class TrackSlots:
             Whether an expert has an input for each track now ``(n_tracks,)``; a track
             without a slot takes one only on such a frame. All by default.
         """
-        if perceived is None:
-            perceived = np.ones(len(track_ids), dtype=bool)
+        # The bookkeeping in plain Python: a handful of tracks and slots a frame, and a
+        # numpy call costs more than a loop over them; a track that needs a slot is rare.
+        perceived = ([True] * len(track_ids) if perceived is None
+                     else np.asarray(perceived, dtype=bool).tolist())
         freed = np.zeros(self.n_slots, dtype=bool)
-        slots = np.full(len(track_ids), -1, dtype=np.int64)
         holders = self.track_of_slot.tolist()
         slot_of: dict[int, int] = {}
         for slot, track in enumerate(holders):
             slot_of.setdefault(track, slot)
-        slots[:] = [slot_of.get(int(track), -1) for track in track_ids]
-        live = set(int(track) for track in track_ids)
+        track_ids = [int(track) for track in track_ids]
+        held = [slot_of.get(track, -1) for track in track_ids]
+        slots = np.array(held, dtype=np.int64)
+        live = set(track_ids)
         alive = np.array([track in live for track in holders], dtype=bool)
-        held_now = slots >= 0
-        for k in np.flatnonzero((slots < 0) & np.asarray(perceived, dtype=bool)):
+        held_now = any(slot >= 0 for slot in held)
+        for k in [k for k, (slot, seen) in enumerate(zip(held, perceived)) if slot < 0 and seen]:
             gone = (self.track_of_slot >= 0) & ~alive
             gap = np.abs(wrap_angle(azimuths[k] - self._last_azimuth))
-            if ((gap <= self.reid_gate) & alive).any() and held_now.any():
+            if held_now and ((gap <= self.reid_gate) & alive).any():
                 continue                                       # a second track of an object
             nearby = np.flatnonzero(gone & (gap <= self.reid_gate))
             empty = np.flatnonzero(self.track_of_slot < 0)
@@ -351,9 +356,10 @@ class TrackSlots:
             self.track_of_slot[slot] = track_ids[k]
             alive[slot] = True
             slots[k] = slot
-        given = slots >= 0
-        self._last_seen[slots[given]] = frame
-        self._last_azimuth[slots[given]] = azimuths[given]
+        for slot, azimuth in zip(slots.tolist(), np.asarray(azimuths, dtype=float).tolist()):
+            if slot >= 0:
+                self._last_seen[slot] = frame
+                self._last_azimuth[slot] = azimuth
         return slots, freed
 
 
@@ -511,15 +517,12 @@ class CoSimulation:
             tracks = self.oracle.process(truth, emitting)
         else:
             tracks = self.localiser.process(
-                ears, float(wrap_angle(previous + 0.5 * wrap_angle(yaw - previous)))).tracks
+                ears, _wrap(previous + 0.5 * _wrap(yaw - previous))).tracks
         azimuths = np.array([t.azimuth_world for t in tracks], dtype=float)
         mirrors = mirror_images(azimuths, [t.mirror_world for t in tracks], yaw)
         followed = self._followed_objects(azimuths, mirrors, truth, sounding)
         # 4. audio labels: the class of the source behind each track.
-        classes = self.sounds.classes_at(n)
-        source_class = [classes[k] if k >= 0 else None for k in followed]
-        track_sounding = np.array([k >= 0 and bool(sounding[k]) for k in followed], dtype=bool)
-        audio = self.audio_expert.label(source_class, track_sounding, self._audio_rng)
+        audio = self._audio_labels(followed, sounding, n)
         # 5. eyes: render every camera_every frames; labels per track from the image.
         visual, visual_sensed = self._visual_labels(tracks, azimuths, n)
         # 6. objects: a model slot per track.
@@ -533,30 +536,21 @@ class CoSimulation:
         order = self.model.step(observations)
         # 8. joints: the order becomes the neck yaw target, under the velocity limit,
         # unless it is within the neck's deadband of the target it has.
-        goal = float(wrap_angle(order.azimuth[0]))                # the base faces +x
+        goal = _wrap(float(order.azimuth[0]))                     # the base faces +x
         held = self.head.target
-        if held is None or abs(float(wrap_angle(goal - held[0]))) >= cfg.neck_deadband:
+        if held is None or abs(_wrap(goal - held[0])) >= cfg.neck_deadband:
             self.head.set_target(goal)
         self.frame += 1
-        weights = order.weights[0]
         focus_slot = int(order.focus[0])
         focus_track = int(self.slots.track_of_slot[focus_slot]) if focus_slot >= 0 else -1
-        object_ids = self.scenario.objects
-        focus_object = 0
-        records = []
-        for k, (track, slot) in enumerate(zip(tracks, slots)):
-            obj = object_ids[followed[k]].id if followed[k] >= 0 else 0
-            if track.id == focus_track:
-                focus_object = obj
-            records.append((track.id, track.azimuth_world, track.active, int(audio.labels[k]),
-                            int(visual[k]), float(weights[slot]) if slot >= 0 else float("nan"),
-                            obj))
+        records, focus_object = self._track_records(tracks, slots, followed, audio.labels,
+                                                    visual, order.weights[0], focus_track)
         yaw, _ = self.head.joint_angles()
         return FrameRecord(frame=n, head_yaw=float(yaw),
                            motor=float(order.azimuth[0]), focus_slot=focus_slot,
                            focus_track=focus_track,
                            focus_object=focus_object, triggered=bool(order.triggered[0]),
-                           tracks=tuple(records),
+                           tracks=records,
                            true_azimuth=np.where(truth.present, truth.azimuth_world, np.nan),
                            emitting=emitting)
 
@@ -568,22 +562,56 @@ class CoSimulation:
         (:func:`mirror_images`; NaN for none) if no track is within the gate of the object
         itself. A source behind the head is first heard at its image in front; its sound
         class is still heard, and the head turn toward it is what tells the sides apart."""
-        followed = np.full(azimuths.size, -1, dtype=np.int64)
-        if azimuths.size == 0 or not sounding.any():
-            return followed
-        candidates = np.flatnonzero(sounding)
-        source = truth.azimuth_world[candidates][None]
-        gap = np.abs(wrap_angle(azimuths[:, None] - source))
+        # in plain floats: a handful of tracks and sources, and numpy's cost per call
+        # would be most of the work
+        gate = self.config.truth_gate
+        followed = [-1] * azimuths.size
+        candidates = np.flatnonzero(sounding).tolist()
+        if not followed or not candidates:
+            return np.array(followed, dtype=np.int64)
+        sources = truth.azimuth_world[candidates].tolist()
+        gap = [[abs(_wrap(track - source)) for source in sources] for track in azimuths.tolist()]
         # A mirror image stands in for a source only while no track is heard at the source
         # itself: the track that is follows it, and the leftover image of an older track
         # would make the one source two objects of its category.
-        covered = (gap <= self.config.truth_gate).any(axis=0)
-        gap = np.where(covered[None], gap,
-                       np.fmin(gap, np.abs(wrap_angle(mirrors[:, None] - source))))
-        best = np.argmin(gap, axis=1)
-        close = gap[np.arange(azimuths.size), best] <= self.config.truth_gate
-        followed[close] = candidates[best[close]]
-        return followed
+        covered = [any(row[c] <= gate for row in gap) for c in range(len(sources))]
+        for k, (row, image) in enumerate(zip(gap, mirrors.tolist())):
+            row = [g if seen else min(g, abs(_wrap(image - source)))
+                   for g, seen, source in zip(row, covered, sources)]
+            best = min(range(len(row)), key=row.__getitem__)    # the first nearest
+            if row[best] <= gate:
+                followed[k] = candidates[best]
+        return np.array(followed, dtype=np.int64)
+
+    def _audio_labels(self, followed: np.ndarray, sounding: np.ndarray, n: int):
+        """The audio expert's labels of the tracks (:class:`robot.label_errors.LabelFrame`)
+        from the sound class of the object each follows (``followed``, -1 for none) and
+        whether it sounds now (``sounding``, per object)."""
+        classes = self.sounds.classes_at(n)
+        heard = sounding.tolist()
+        followed = followed.tolist()
+        source_class = [classes[k] if k >= 0 else None for k in followed]
+        track_sounding = np.array([k >= 0 and heard[k] for k in followed], dtype=bool)
+        return self.audio_expert.label(source_class, track_sounding, self._audio_rng)
+
+    def _track_records(self, tracks, slots: np.ndarray, followed: np.ndarray,
+                       audio: np.ndarray, visual: np.ndarray, weights: np.ndarray,
+                       focus_track: int) -> tuple[tuple, int]:
+        """:attr:`FrameRecord.tracks` from each track's slot, followed object, audio and
+        visual labels, the weight of every slot ``(n_slots,)``; and the scenario id of the
+        object the focus track follows (0 for none)."""
+        objects = self.scenario.objects
+        weights = weights.tolist()
+        focus_object = 0
+        records = []
+        for track, slot, k, audio_label, visual_label in zip(
+                tracks, slots.tolist(), followed.tolist(), audio.tolist(), visual.tolist()):
+            obj = objects[k].id if k >= 0 else 0
+            if track.id == focus_track:
+                focus_object = obj
+            records.append((track.id, track.azimuth_world, track.active, audio_label,
+                            visual_label, weights[slot] if slot >= 0 else float("nan"), obj))
+        return tuple(records), focus_object
 
     def _visual_labels(self, tracks, azimuths: np.ndarray,
                        n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -621,20 +649,28 @@ class CoSimulation:
         sensed = np.zeros((1, J, M), dtype=bool)
         present = np.zeros((1, J), dtype=bool)
         active = np.zeros((1, J), dtype=bool)
-        for k, (track, slot) in enumerate(zip(tracks, slots)):
+        a, v = self._audio_m, self._visual_m
+        hangover = self.config.activity_hangover_s
+        # per track as Python objects: numpy items cost more than the loop
+        heard_labels, heard = (np.asarray(x).tolist() for x in audio)
+        seen_labels, seen = (np.asarray(x).tolist() for x in visual)
+        for track, slot, heard_label, heard_k, seen_label, seen_k in zip(
+                tracks, np.asarray(slots).tolist(), heard_labels, heard, seen_labels, seen):
             if slot < 0:
                 continue
-            azimuth[0, slot] = track.azimuth_world
-            labels[0, slot, self._audio_m] = audio[0][k]
-            sensed[0, slot, self._audio_m] = audio[1][k]
-            if self._visual_m is not None:
-                labels[0, slot, self._visual_m] = visual[0][k]
-                sensed[0, slot, self._visual_m] = visual[1][k]
             # Sound activity with a hangover, as voice-activity detectors have: a talker's
             # syllables are one sound, not an onset each.
-            active[0, slot] = track.silent_s <= self.config.activity_hangover_s
-            present[0, slot] = active[0, slot] or bool(visual[1][k])
-        sensed &= present[..., None]          # no expert input for an object not perceived
+            sounds = track.silent_s <= hangover
+            here = sounds or bool(seen_k)
+            azimuth[0, slot] = track.azimuth_world
+            labels[0, slot, a] = heard_label
+            # no expert input for an object not perceived
+            sensed[0, slot, a] = bool(heard_k) and here
+            if v is not None:
+                labels[0, slot, v] = seen_label
+                sensed[0, slot, v] = bool(seen_k) and here
+            active[0, slot] = sounds
+            present[0, slot] = here
         return Observations(azimuth=azimuth, labels=labels, present=present, active=active,
                             sensed=sensed)
 
@@ -692,8 +728,28 @@ def mirror_images(azimuths: np.ndarray, tracker_mirrors, head_yaw: float) -> np.
     receives the cues, and hears the sound class, of a source that starts behind the
     robot at the same lateral angle.
     """
-    other = np.asarray(tracker_mirrors, dtype=float)
-    return np.where(np.isnan(other), mirror_azimuth(azimuths, head_yaw), other)
+    # per track in plain floats (mirror_azimuth's operations): a handful of tracks
+    return np.array([_mirror(azimuth, head_yaw) if math.isnan(other) else other
+                     for azimuth, other in zip(np.asarray(azimuths, dtype=float).tolist(),
+                                               np.asarray(tracker_mirrors, dtype=float).tolist())],
+                    dtype=float)
+
+
+def _mirror(azimuth: float, head_yaw: float) -> float:
+    """:func:`robot.binaural_model.mirror_azimuth` of one angle, rad, in plain floats (its
+    operations, so its bits)."""
+    return wrap_angle_float(2.0 * head_yaw + math.pi - azimuth)
+
+
+def _wrap(angle: float) -> float:
+    """:func:`sim.gepe.wrap_angle` of one angle, rad, in plain floats: the same operations
+    (Python's ``round``, like ``np.rint``, rounds half to even), so the same bits, without
+    numpy's cost per call; NaN for a non-finite angle and 0.0 for -0.0, as numpy gives."""
+    if not math.isfinite(angle):
+        return math.nan
+    if angle == 0.0:
+        return 0.0
+    return angle - (2.0 * math.pi) * round(angle * (0.5 / math.pi))
 
 
 def _one_rate(rates: np.ndarray, modality) -> float | tuple[float, ...]:
