@@ -140,13 +140,21 @@ def in_view(position: np.ndarray, rotation: np.ndarray, intrinsics: CameraIntrin
         Shape ``(n,)`` (or ``()``), bool; ``False`` only where none of the sphere is in view.
     """
     # in the camera link frame: x forward, y left, z up
-    x, y, z = ((np.asarray(centres, dtype=float) - position) @ rotation).T
-    radius = np.asarray(radius, dtype=float)
-    inside = (x + radius >= intrinsics.near) & (x - radius <= intrinsics.far)
-    for half_angle, lateral in ((intrinsics.horizontal_fov / 2, y), (intrinsics.vertical_fov / 2, z)):
-        # signed distance outside each side plane of the frustum
-        inside &= np.abs(lateral) * math.cos(half_angle) - x * math.sin(half_angle) <= radius
-    return inside
+    local = (np.asarray(centres, dtype=float) - position) @ rotation
+    shape = local.shape[:-1]
+    radii = np.broadcast_to(np.asarray(radius, dtype=float), shape)
+    near, far = intrinsics.near, intrinsics.far
+    half_h, half_v = intrinsics.horizontal_fov / 2, intrinsics.vertical_fov / 2
+    cos_h, sin_h, cos_v, sin_v = (math.cos(half_h), math.sin(half_h),
+                                  math.cos(half_v), math.sin(half_v))
+    # point by point in plain floats (the world asks for a few, every frame, where a
+    # dozen numpy calls cost more than the loop); a side plane's term is the signed
+    # distance outside it; NaN compares False, so not in view
+    inside = [x + r >= near and x - r <= far
+              and abs(y) * cos_h - x * sin_h <= r and abs(z) * cos_v - x * sin_v <= r
+              for (x, y, z), r in zip(local.reshape(-1, 3).tolist(), radii.ravel().tolist())]
+    inside = np.array(inside, dtype=bool).reshape(shape)
+    return inside if shape else inside[()]
 
 
 @dataclass(frozen=True)

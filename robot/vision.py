@@ -640,19 +640,26 @@ class VisualLabelExpert:
         assignment = np.full(tracks.shape, -1, dtype=np.int64)
         if not len(detections) or not tracks.size:
             return assignment
-        found = np.array([d.azimuth_world for d in detections])
-        cost = np.abs(wrap_angle(tracks[:, None] - found[None, :]))
-        outside = cost > self.config.gate
-        if np.logical_and.reduce(outside, axis=None):
+        # the costs in plain floats (wrap_angle's operations): a few tracks and detections,
+        # for which numpy's cost per call would be most of the work
+        gate, far = self.config.gate, 1e3 * math.pi
+        cost = [[abs((track - d.azimuth_world + math.pi) % (2.0 * math.pi) - math.pi)
+                 for d in detections] for track in tracks.tolist()]
+        outside = [[c > gate for c in row] for row in cost]
+        if all(out for row in outside for out in row):
             return assignment
-        cost = np.where(outside, 1e3 * math.pi, cost)
-        if 1 in cost.shape:  # one track or one detection: the optimum is the cheapest pair
-            row, col = divmod(int(np.argmin(cost)), cost.shape[1])
+        cost = [[far if out else c for c, out in zip(row, outs)]
+                for row, outs in zip(cost, outside)]
+        if len(cost) == 1 or len(cost[0]) == 1:
+            # one track or one detection: the optimum is the cheapest pair (the first)
+            flat = [c for row in cost for c in row]
+            row, col = divmod(min(range(len(flat)), key=flat.__getitem__), len(cost[0]))
             assignment[row] = col
             return assignment
-        rows, cols = linear_sum_assignment(cost)
-        keep = ~outside[rows, cols]
-        assignment[rows[keep]] = cols[keep]
+        rows, cols = linear_sum_assignment(np.array(cost))
+        for row, col in zip(rows.tolist(), cols.tolist()):
+            if not outside[row][col]:
+                assignment[row] = col
         return assignment
 
     def label(self, rgb: np.ndarray, camera_position, camera_rotation, track_azimuths,

@@ -627,8 +627,8 @@ class CoSimulation:
             frame = self.visual_expert.label(image.rgb, frames.camera_position,
                                              frames.camera_rotation, azimuths,
                                              self._visual_rng, origin=frames.head_position)
-            self._visual_of_track = {t.id: (int(v), bool(seen))
-                                     for t, v, seen in zip(tracks, frame.labels, frame.sensed)}
+            self._visual_of_track = {t.id: (v, seen) for t, v, seen in
+                                     zip(tracks, frame.labels.tolist(), frame.sensed.tolist())}
         seen = [self._visual_of_track.get(t.id, (0, False)) for t in tracks]
         return (np.array([v for v, _ in seen], dtype=np.int64),
                 np.array([s for _, s in seen], dtype=bool))
