@@ -152,6 +152,10 @@ class Head:
         self._mic_links = [links[LEFT_MIC_LINK], links[RIGHT_MIC_LINK]]
         self._camera_link = links[CAMERA_LINK]
         self._frame_links = [self._head_link, self._camera_link, *self._mic_links]
+        #: Links rigid with the camera and wholly behind it, which its images never show: the
+        #: head sphere (it reaches 0.0875 m ahead of its centre, the camera sits 0.095 m
+        #: ahead) and the microphones on its sides.
+        self.links_behind_camera = (self._head_link, *self._mic_links)
         self.resets = 0
         self._limits = {YAW_JOINT: limits[YAW_JOINT][:2], PITCH_JOINT: limits[PITCH_JOINT][:2]}
         self._max_speed = {

@@ -220,6 +220,11 @@ class World:
             self.close()
             raise InputError(scenario.source, "head", str(error)) from None
 
+        # the head's links its camera cannot see, and their colours (see _cull)
+        self._head_rgba = {shape[1]: list(shape[7])
+                           for shape in self.client.getVisualShapeData(self.head.body_id)
+                           if shape[1] in self.head.links_behind_camera}
+        self._head_drawn = True
         with silenced_c_output():
             self._bodies = [self._build_body(spec) for spec in specs]
         self.object_ids = np.array([o.id for o in scenario.objects], dtype=np.int64)
@@ -393,7 +398,10 @@ class World:
         """Have the tiny renderer draw only the scene bodies that can be in view (by their
         bounding spheres): it transforms and clips every triangle of every body, in view
         or not, parked or not. A body out of view is drawn transparent (alpha 0), which
-        the tiny renderer skips; its image is the same."""
+        the tiny renderer skips; its image is the same. So are the head's own links behind
+        the camera (``Head.links_behind_camera``), at any pose."""
+        if self._head_drawn:
+            self._set_head_drawn(False)
         placed = [k for k, body in enumerate(self._bodies) if body.placed is not None]
         seen = np.zeros(len(self._bodies), dtype=bool)
         if placed:
@@ -409,11 +417,19 @@ class World:
             self.client.changeVisualShape(uid, -1, rgbaColor=rgba)
         body.drawn = drawn
 
+    def _set_head_drawn(self, drawn: bool) -> None:
+        for link, rgba in self._head_rgba.items():
+            self.client.changeVisualShape(self.head.body_id, link,
+                                          rgbaColor=rgba if drawn else [*rgba[:3], 0.0])
+        self._head_drawn = drawn
+
     def _draw_every_body(self) -> None:
-        """Have the renderer draw every scene body until the next :meth:`render` draws
-        (for tests that check that what it leaves out changes nothing)."""
+        """Have the renderer draw every scene body, and the head's links behind the camera,
+        until the next :meth:`render` draws (for tests that check that what it leaves out
+        changes nothing)."""
         for body in self._bodies:
             self._set_drawn(body, True)
+        self._set_head_drawn(True)
 
     def forget_last_image(self) -> None:
         """Make the next :meth:`render` draw, whatever changed or did not."""
