@@ -5,7 +5,7 @@ import warnings
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from robot import binaural_model as bm
@@ -375,6 +375,10 @@ def test_weighted_update_is_the_data_association_mixture(weight):
 
 @given(st.lists(st.lists(st.one_of(st.floats(0.0, 30.0), st.just(math.inf)), min_size=1,
                          max_size=4), min_size=1, max_size=5))
+# one track or one measurement, with tied least costs (the solver decides those) and not
+@example([[1.0, 1.0, 20.0]])
+@example([[2.0], [2.0], [3.0]])
+@example([[5.0, 3.0, math.inf]])
 @settings(max_examples=300, deadline=None)
 def test_gated_assignment_is_the_gated_linear_sum_assignment(rows):
     width = len(rows[0])
