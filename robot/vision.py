@@ -72,6 +72,7 @@ import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from robot.binaural_model import wrap_angle_float
 from robot.camera import CameraIntrinsics
 from robot.checks import all_finite, is_number
 from robot.label_errors import LabelFrame, check_error_rate, check_label_set, corrupt
@@ -643,8 +644,8 @@ class VisualLabelExpert:
         # the costs in plain floats (wrap_angle's operations): a few tracks and detections,
         # for which numpy's cost per call would be most of the work
         gate, far = self.config.gate, 1e3 * math.pi
-        cost = [[abs((track - d.azimuth_world + math.pi) % (2.0 * math.pi) - math.pi)
-                 for d in detections] for track in tracks.tolist()]
+        cost = [[abs(wrap_angle_float(track - d.azimuth_world)) for d in detections]
+                for track in tracks.tolist()]
         outside = [[c > gate for c in row] for row in cost]
         if all(out for row in outside for out in row):
             return assignment
