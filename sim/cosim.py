@@ -36,12 +36,13 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from dwmod import DynamicWeighting, ModelConfig, Observations
+from robot import binaural_model as bm
 from robot.audio_labels import AudioLabelConfig, AudioLabelExpert
-from robot.binaural_model import head_yaw_from_rotation, wrap_angle_float
+from robot.binaural_model import head_yaw_from_rotation
 from robot.localisation import LocalisationExpert, LocaliserConfig, Track, TrackerConfig
 from robot.vision import VisionConfig, VisualLabelExpert
 from sim.binaural import BinauralConfig, BinauralRenderer
-from sim.gepe import wrap_angle
+from sim.gepe import wrap_angle, wrap_angle_float
 from sim.scenario import Scenario
 from sim.sources import SOURCE_CLASSES, check_sampling_rate, make_source
 from sim.world import World
@@ -516,8 +517,8 @@ class CoSimulation:
         if self.oracle is not None:
             tracks = self.oracle.process(truth, emitting)
         else:
-            tracks = self.localiser.process(
-                ears, _wrap(previous + 0.5 * _wrap(yaw - previous))).tracks
+            heard_from = wrap_angle_float(previous + 0.5 * wrap_angle_float(yaw - previous))
+            tracks = self.localiser.process(ears, heard_from).tracks
         azimuths = np.array([t.azimuth_world for t in tracks], dtype=float)
         mirrors = mirror_images(azimuths, [t.mirror_world for t in tracks], yaw)
         followed = self._followed_objects(azimuths, mirrors, truth, sounding)
@@ -536,9 +537,9 @@ class CoSimulation:
         order = self.model.step(observations)
         # 8. joints: the order becomes the neck yaw target, under the velocity limit,
         # unless it is within the neck's deadband of the target it has.
-        goal = _wrap(float(order.azimuth[0]))                     # the base faces +x
+        goal = wrap_angle_float(float(order.azimuth[0]))          # the base faces +x
         held = self.head.target
-        if held is None or abs(_wrap(goal - held[0])) >= cfg.neck_deadband:
+        if held is None or abs(wrap_angle_float(goal - held[0])) >= cfg.neck_deadband:
             self.head.set_target(goal)
         self.frame += 1
         focus_slot = int(order.focus[0])
@@ -570,13 +571,14 @@ class CoSimulation:
         if not followed or not candidates:
             return np.array(followed, dtype=np.int64)
         sources = truth.azimuth_world[candidates].tolist()
-        gap = [[abs(_wrap(track - source)) for source in sources] for track in azimuths.tolist()]
+        gap = [[abs(wrap_angle_float(track - source)) for source in sources]
+               for track in azimuths.tolist()]
         # A mirror image stands in for a source only while no track is heard at the source
         # itself: the track that is follows it, and the leftover image of an older track
         # would make the one source two objects of its category.
         covered = [any(row[c] <= gate for row in gap) for c in range(len(sources))]
         for k, (row, image) in enumerate(zip(gap, mirrors.tolist())):
-            row = [g if seen else min(g, abs(_wrap(image - source)))
+            row = [g if seen else min(g, abs(wrap_angle_float(image - source)))
                    for g, seen, source in zip(row, covered, sources)]
             best = min(range(len(row)), key=row.__getitem__)    # the first nearest
             if row[best] <= gate:
@@ -738,18 +740,7 @@ def mirror_images(azimuths: np.ndarray, tracker_mirrors, head_yaw: float) -> np.
 def _mirror(azimuth: float, head_yaw: float) -> float:
     """:func:`robot.binaural_model.mirror_azimuth` of one angle, rad, in plain floats (its
     operations, so its bits)."""
-    return wrap_angle_float(2.0 * head_yaw + math.pi - azimuth)
-
-
-def _wrap(angle: float) -> float:
-    """:func:`sim.gepe.wrap_angle` of one angle, rad, in plain floats: the same operations
-    (Python's ``round``, like ``np.rint``, rounds half to even), so the same bits, without
-    numpy's cost per call; NaN for a non-finite angle and 0.0 for -0.0, as numpy gives."""
-    if not math.isfinite(angle):
-        return math.nan
-    if angle == 0.0:
-        return 0.0
-    return angle - (2.0 * math.pi) * round(angle * (0.5 / math.pi))
+    return bm.wrap_angle_float(2.0 * head_yaw + math.pi - azimuth)
 
 
 def _one_rate(rates: np.ndarray, modality) -> float | tuple[float, ...]:

@@ -19,6 +19,7 @@ Cohen-Lhyver et al. (2015), §IV-A, Eq. (11).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,6 +33,19 @@ def wrap_angle(angle: np.ndarray) -> np.ndarray:
     """Wrap radians to [-π, π] (x - 2π round(x / 2π))."""
     angle = np.asarray(angle, dtype=float)
     return angle - (2.0 * np.pi) * np.rint(angle * (0.5 / np.pi))
+
+
+def wrap_angle_float(angle: float) -> float:
+    """:func:`wrap_angle` of one angle, rad, in plain floats, for per-track bookkeeping
+    where numpy's cost per call would be most of the work: the same operations (Python's
+    ``round``, like ``np.rint``, rounds half to even), so the same bits; NaN for a
+    non-finite angle and 0.0 for -0.0, as numpy gives (``round`` returns an int, whose
+    product with 2π would keep the sign of -0.0)."""
+    if not math.isfinite(angle):
+        return math.nan
+    if angle == 0.0:
+        return 0.0
+    return angle - (2.0 * math.pi) * round(angle * (0.5 / math.pi))
 
 
 def run_seeds(seed: int, n_runs: int) -> list[np.random.SeedSequence]:

@@ -1,5 +1,8 @@
 """The label-level generator (GEPE) and closed loop."""
 
+import math
+import struct
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -8,7 +11,8 @@ from scipy import stats
 
 from dwmod.config import ModelConfig
 from sim.evaluation import ideal_events, summarise
-from sim.gepe import HeadKinematics, LabelGenerator, run_seeds, simulate, wrap_angle
+from sim.gepe import (HeadKinematics, LabelGenerator, run_seeds, simulate, wrap_angle,
+                      wrap_angle_float)
 from sim.scenario import bundled_scenario_path, count_moves, load_scenario, parse_scenario
 
 
@@ -243,3 +247,15 @@ def test_a_scenario_with_a_third_modality_runs_through_the_loop():
     run = simulate(scenario, "dynamic", run_seeds(0, 1))["dynamic"]
     assert run.focus[0, -1] == 2  # the falling person
     assert count_moves(run.focus[0]) == 1
+
+
+@given(st.one_of(st.floats(-50.0, 50.0), st.sampled_from([0.0, -0.0, math.pi, -math.pi, 3 * math.pi,
+                                                         math.inf, -math.inf, math.nan])))
+@settings(max_examples=300, deadline=None)
+def test_wrap_angle_float_is_wrap_angle_bit_for_bit(angle):
+    """The loop's per-track wraps stand in for the array version: the same bits."""
+    with np.errstate(invalid="ignore"):                 # inf - inf, for the infinities
+        expected = float(wrap_angle(angle))
+    got = wrap_angle_float(angle)
+    assert struct.pack("<d", got) == struct.pack("<d", expected) or (
+        math.isnan(got) and math.isnan(expected))
