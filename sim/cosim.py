@@ -387,8 +387,9 @@ class OracleTracks:
         self._frame = 0
 
     def process(self, truth, emitting: np.ndarray) -> tuple[Track, ...]:
-        """The tracks of this frame from the world's ground truth and which objects emit
-        sound now ``(n_objects,)`` bool, by id."""
+        """The tracks of this frame from the world's ground truth (its
+        :meth:`sim.world.World.bearings` suffice) and which objects emit sound now
+        ``(n_objects,)`` bool, by id."""
         n = self._frame
         self._frame += 1
         self._id[~truth.present] = 0
@@ -495,7 +496,7 @@ class CoSimulation:
                                f"frame {n} is past its end")
         # 1. world: physics substeps; bodies move, appear, disappear.
         self.world.step_frame()
-        truth = self.world.ground_truth()
+        truth = self.world.bearings()  # the part of the ground truth the loop reads
         # 2. ears: the sounding sources at the microphones' poses.
         signals, sounding = self.sounds.next_frame(n, self.n_samples)
         sounding &= truth.present

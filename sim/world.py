@@ -16,13 +16,15 @@ a ceiling) stands around the robot (``world.room_size_m``); with the tiny render
 drawn by ray casting under the bodies (:mod:`sim.room`). A body that is absent (outside its
 object's ``present`` interval) is parked 100 m under the floor, out of every
 view. Ground truth for each scenario object (azimuth and distance in the world and in the
-head frame, whether its source point is in the camera's view) is :meth:`World.ground_truth`.
+head frame, whether its source point is in the camera's view) is :meth:`World.ground_truth`;
+the part of it the closed loop reads every frame, :meth:`World.bearings`.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -90,6 +92,26 @@ class GroundTruth:
     azimuth_head: np.ndarray
     elevation_head: np.ndarray
     in_view: np.ndarray
+
+
+class Bearings(NamedTuple):
+    """The part of :class:`GroundTruth` the closed loop reads every frame
+    (:meth:`World.bearings`): the same arrays, bit for bit, without the rest.
+
+    Attributes
+    ----------
+    present : np.ndarray
+        Shape ``(n,)``, bool.
+    position_world : np.ndarray
+        Source points, world frame, m, shape ``(n, 3)``; NaN for absent objects.
+    azimuth_world : np.ndarray
+        Direction from the head centre in the world frame, rad, counter-clockwise from +x,
+        shape ``(n,)``; NaN for absent objects.
+    """
+
+    present: np.ndarray
+    position_world: np.ndarray
+    azimuth_world: np.ndarray
 
 
 class _SceneBody:
@@ -302,9 +324,18 @@ class World:
             self._frames = (key, self.head.link_frames())
         return self._frames[1]
 
+    def bearings(self) -> Bearings:
+        """Presence, source point and world azimuth of every object at the current frame:
+        those fields of :meth:`ground_truth`, bit for bit, at a fraction of its cost (the
+        closed loop reads nothing else of it, every frame; the head-frame angles, the
+        distance and the view test are most of the work)."""
+        sources = self.source_positions_world()
+        offset = sources - self.head_frames().head_position
+        return Bearings(self.present(), sources, np.arctan2(offset[:, 1], offset[:, 0]))
+
     def ground_truth(self) -> GroundTruth:
         """Azimuth, distance and visibility of every object at the current frame."""
-        sources = self.source_positions_world()
+        present, sources, azimuth_world = self.bearings()  # the loop's part, the same bits
         frames = self.head_frames()
         offset = sources - frames.head_position
         local = offset @ frames.head_rotation  # rows: Rᵀ (p − p_head), the head frame
@@ -312,8 +343,7 @@ class World:
                                         self.head.camera, sources)  # absent: NaN, not in view
         return GroundTruth(
             frame_index=self.frame_index, time_s=self.time_s, object_ids=self.object_ids.copy(),
-            present=self.present(), position_world=sources,
-            azimuth_world=np.arctan2(offset[:, 1], offset[:, 0]),
+            present=present, position_world=sources, azimuth_world=azimuth_world,
             distance=np.sqrt(np.add.reduce(offset * offset, axis=1)),  # as np.linalg.norm
             azimuth_head=np.arctan2(local[:, 1], local[:, 0]),
             elevation_head=np.arctan2(local[:, 2], np.hypot(local[:, 0], local[:, 1])),

@@ -268,6 +268,21 @@ def test_ground_truth_in_the_world_and_in_the_head_frame(world):
     assert truth.elevation_head[0] == pytest.approx(math.atan2(person_mouth, 2.0))
 
 
+def test_the_bearings_are_the_ground_truth_s_fields_bit_for_bit(world):
+    # the loop reads World.bearings in place of ground_truth: absent objects (NaN), one
+    # appearing, one walking, a turning head and a head reset
+    world.head.set_target(math.radians(50))
+    for frame in (0, 49, 50, 100, 130):
+        world.advance_to(frame)
+        if frame == 130:
+            world.head.reset(math.radians(-20))
+        bearings, truth = world.bearings(), world.ground_truth()
+        for name in ("present", "position_world", "azimuth_world"):
+            a, b = getattr(bearings, name), getattr(truth, name)
+            assert a.dtype == b.dtype and a.shape == b.shape
+            assert a.tobytes() == b.tobytes(), (frame, name)
+
+
 def test_the_labels_of_each_body_are_queryable(world):
     world.advance_to(60)
     labels = world.labels()
