@@ -632,23 +632,40 @@ class BinauralRenderer:
         if cfg.snr_db is not None:
             block[n_channels:, context:] = self.rng.standard_normal((2, n))
         self._context = block[:, n:] if context else block[:, :0]
-        spectrum = np.fft.rfft(block, n_fft, axis=-1)
         # the previous filters are the current ones in a still scene: one set, no cross-fade
         same = spectra0 is spectra
+        # A source whose two rows are all zero (absent, in a pause, its last sound past
+        # the ears and out of the filters' context) adds only zeros to the ears' spectra:
+        # its FFT and its products are left out (its delay line and context are kept as
+        # ever, above). The sums over the others, in the same order, are the same bits:
+        # adding a zero leaves any non-zero sum as it is, and only a sum that is zero
+        # could change sign, so a frame with nothing at all to hear, and no noise, is
+        # done in full.
+        rows, filters0, filters, heard = block, spectra0, spectra, self.n_sources
+        if self.n_sources:
+            sounding = self._heard(block[:n_channels])
+            heard = int(np.count_nonzero(sounding))
+            if heard < self.n_sources and (heard or cfg.snr_db is not None):
+                keep = np.ones(n_rows, dtype=bool)
+                keep[:n_channels] = sounding.repeat(2)
+                rows = block[keep]
+                filters0 = spectra0[sounding]
+                filters = filters0 if same else spectra[sounding]
+        spectrum = np.fft.rfft(rows, n_fft, axis=-1)
         # (previous/current filters, ear, bin)
         shape = (1 if same else 2, 2, spectrum.shape[1])
         # einsum writes every filter set's sums (no need to clear them first), unless there
-        # are no sources
-        ears = np.empty(shape, dtype=complex) if self.n_sources else np.zeros(shape, dtype=complex)
-        if self.n_sources:
-            per_source = spectrum[:n_channels].reshape(self.n_sources, 2, -1)
+        # are no sources to sum
+        ears = np.empty(shape, dtype=complex) if heard else np.zeros(shape, dtype=complex)
+        if heard:
+            per_source = spectrum[:2 * heard].reshape(heard, 2, -1)
             # E_k,e = sum_s X_s,e H_k,s,e for the previous (k = 0) and current (k = 1) filters
-            np.einsum("seb,seb->eb", per_source, spectra0, out=ears[0])
+            np.einsum("seb,seb->eb", per_source, filters0, out=ears[0])
             if not same:
-                np.einsum("seb,seb->eb", per_source, spectra, out=ears[1])
+                np.einsum("seb,seb->eb", per_source, filters, out=ears[1])
         if cfg.snr_db is not None:
             noise = self._noise_spectra(n_fft)
-            white = spectrum[n_channels:]
+            white = spectrum[2 * heard:]
             # left = h_1 * n_1; right = h_Gamma * n_1 + h_sqrt(1 - Gamma^2) * n_2
             ears[:, 0] += white[0] * noise[0]
             ears[:, 1] += white[0] * noise[1] + white[1] * noise[2]
@@ -657,6 +674,11 @@ class BinauralRenderer:
             return filtered[0]
         # y = (1 - w) h_prev * x + w h_now * x
         return filtered[0] + (filtered[1] - filtered[0]) * ramp
+
+    def _heard(self, channels: np.ndarray) -> np.ndarray:
+        """Which sources have a sample other than zero in their two rows of the block
+        (``channels``, shape ``(2 S, m)``): shape ``(S,)``, bool."""
+        return channels.reshape(self.n_sources, -1).any(axis=1)
 
     def _ramp(self, n: int) -> np.ndarray:
         ramp = self._ramps.get(n)

@@ -173,6 +173,27 @@ def test_a_still_scene_reuses_its_cues_and_renders_what_a_new_computation_would(
         assert np.array_equal(a, b), k
 
 
+@pytest.mark.parametrize("snr_db", [20.0, None])
+def test_silent_sources_left_out_of_the_fft_change_no_bit_of_the_ears(snr_db):
+    # a source gated off (its signal not zero), one absent (zero), and a noise with a
+    # pause, while the head turns and the noise walks: the ears are those of the full
+    # sums over every source, bit for bit
+    config = BinauralConfig(snr_db=snr_db)
+    skips, full = (BinauralRenderer(3, config, np.random.default_rng(0)) for _ in range(2))
+    full._heard = lambda channels: np.ones(3, dtype=bool)  # every row in the FFT
+    sources = [make_source("noise", FS, 70.0, np.random.default_rng(s)) for s in (1, 2)]
+    for k in range(40):
+        signals = np.stack([s.next_frame(N) for s in sources] + [np.zeros(N)])
+        if 10 <= k < 20:
+            signals[0] = 0.0  # a pause: for some frames nothing but the noise is heard
+        mics, rotation = yaw_head_pose(np.deg2rad(2.0) * min(max(k - 5, 0), 20))
+        positions = [[2.0, 0.5 + 0.02 * k, 0.1], [0.0, 1.5, 0.0], [-2.0, -1.0, 0.0]]
+        active = [True, False, False]
+        a = skips.render_frame(signals, positions, mics, rotation, active=active)
+        b = full.render_frame(signals, positions, mics, rotation, active=active)
+        assert a.tobytes() == b.tobytes(), k
+
+
 def test_diffuse_noise_level_and_coherence():
     config = BinauralConfig(snr_db=20.0, snr_reference_db_spl=60.0)
     renderer = BinauralRenderer(0, config, np.random.default_rng(3))
