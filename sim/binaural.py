@@ -499,6 +499,8 @@ class BinauralRenderer:
         self._all_active = np.ones(self.n_sources)
         self._all_active.setflags(write=False)
         self._window_indices: dict[tuple[int, int], np.ndarray] = {}
+        # the sources heard, their block rows and indices, per pattern (see _selection)
+        self._selections: dict[tuple[bytes, int], tuple[int, np.ndarray, np.ndarray]] = {}
         # the read plan of the last still frame, with the delays and line shape it is for
         self._still_read: tuple | None = None
         self._previous: tuple | None = None  # geometry, gate and cues at the last frame's end
@@ -630,7 +632,10 @@ class BinauralRenderer:
             delayed *= gains0[:, None, None] if gains is gains0 else \
                 gains0[:, None, None] + (gains - gains0)[:, None, None] * ramp
         if cfg.snr_db is not None:
-            block[n_channels:, context:] = self.rng.standard_normal((2, n))
+            # the two white noises drawn straight into their rows, one row after the other:
+            # the numbers one (2, n) draw gives, without its array and the copy from it
+            for row in block[n_channels:, context:]:
+                self.rng.standard_normal(out=row)
         self._context = block[:, n:] if context else block[:, :0]
         # the previous filters are the current ones in a still scene: one set, no cross-fade
         same = spectra0 is spectra
@@ -643,14 +648,12 @@ class BinauralRenderer:
         # done in full.
         rows, filters0, filters, heard = block, spectra0, spectra, self.n_sources
         if self.n_sources:
-            sounding = self._heard(block[:n_channels])
-            heard = int(np.count_nonzero(sounding))
+            heard, kept_rows, kept_sources = self._selection(self._heard(block[:n_channels]),
+                                                             n_rows)
             if heard < self.n_sources and (heard or cfg.snr_db is not None):
-                keep = np.ones(n_rows, dtype=bool)
-                keep[:n_channels] = sounding.repeat(2)
-                rows = block[keep]
-                filters0 = spectra0[sounding]
-                filters = filters0 if same else spectra[sounding]
+                rows = block.take(kept_rows, axis=0)
+                filters0 = spectra0.take(kept_sources, axis=0)
+                filters = filters0 if same else spectra.take(kept_sources, axis=0)
         spectrum = np.fft.rfft(rows, n_fft, axis=-1)
         # (previous/current filters, ear, bin)
         shape = (1 if same else 2, 2, spectrum.shape[1])
@@ -679,6 +682,25 @@ class BinauralRenderer:
         """Which sources have a sample other than zero in their two rows of the block
         (``channels``, shape ``(2 S, m)``): shape ``(S,)``, bool."""
         return channels.reshape(self.n_sources, -1).any(axis=1)
+
+    def _selection(self, sounding: np.ndarray, n_rows: int) -> tuple[int, np.ndarray, np.ndarray]:
+        """For the sources heard (``sounding``, shape ``(S,)``, bool): how many they are,
+        the rows of the block of ``n_rows`` they and the noises take, and their indices.
+
+        Kept per pattern of sources heard: a scene has few (its sources come, go and
+        pause), and a lookup costs a fraction of building the index arrays anew.
+        """
+        key = (sounding.tobytes(), n_rows)
+        selection = self._selections.get(key)
+        if selection is None:
+            sources = np.flatnonzero(sounding)
+            rows = np.concatenate([np.stack([2 * sources, 2 * sources + 1], axis=1).ravel(),
+                                   np.arange(2 * self.n_sources, n_rows)])
+            if len(self._selections) >= 64:  # many sources: keep the memory bounded
+                self._selections.clear()
+            selection = (int(sources.size), rows, sources)
+            self._selections[key] = selection
+        return selection
 
     def _ramp(self, n: int) -> np.ndarray:
         ramp = self._ramps.get(n)

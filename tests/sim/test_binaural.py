@@ -286,3 +286,13 @@ def test_sofa_hrirs_render_the_measured_delays(tmp_path):
         assert _ild(ears) == pytest.approx(20 * np.log10(2.0), abs=0.1)
     with pytest.raises(ValueError, match="sampling rate"):
         SofaHead(path, BinauralConfig(fs=32000.0))
+
+
+def test_noise_drawn_row_by_row_is_one_draw_of_both_rows():
+    # the renderer draws its two white noises straight into their rows of the block, one
+    # row after the other: the numbers of one (2, n) draw, in the same order
+    rows = np.empty((2, N))
+    drawn = np.random.default_rng(3)
+    for row in rows:
+        drawn.standard_normal(out=row)
+    assert rows.tobytes() == np.random.default_rng(3).standard_normal((2, N)).tobytes()
