@@ -68,6 +68,7 @@ from dataclasses import dataclass, field
 from operator import attrgetter
 
 import numpy as np
+import scipy.fft
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
@@ -520,7 +521,7 @@ class CueEstimator:
         floor = self._noise_floor(level)
         if level < cfg.min_level_db_spl or level < floor + cfg.noise_margin_db:
             if cfg.noise_weighting and math.isfinite(floor) and math.isfinite(level):
-                spectra = np.fft.rfft(x * window, n_fft, axis=-1)
+                spectra = scipy.fft.rfft(x * window, n_fft, axis=-1)
                 noise = np.abs(spectra[0, band] * np.conj(spectra[1, band]))
                 if self._noise_cross is None or self._noise_cross.shape != noise.shape:
                     self._noise_cross = noise
@@ -529,7 +530,9 @@ class CueEstimator:
                                          + (1.0 - self._noise_leak) * noise)
             return FrameEstimate(empty, empty, empty, np.full(len(ild_bands), np.nan), math.nan,
                                  level, floor, head_yaw)
-        spectra = np.fft.rfft(x * window, n_fft, axis=-1)
+        # scipy.fft: the same pocketfft as numpy's, to the bit, with its plans kept (numpy's
+        # computes the twiddle factors anew on every call)
+        spectra = scipy.fft.rfft(x * window, n_fft, axis=-1)
         cross = spectra[0, band] * np.conj(spectra[1, band])
         magnitude = np.abs(cross)
         # a floor for the bins that are (nearly) zero; positive even when every bin is, as

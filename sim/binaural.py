@@ -54,6 +54,7 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
+import scipy.fft
 from scipy.io import wavfile
 
 from robot import binaural_model as bm
@@ -654,7 +655,9 @@ class BinauralRenderer:
                 rows = block.take(kept_rows, axis=0)
                 filters0 = spectra0.take(kept_sources, axis=0)
                 filters = filters0 if same else spectra.take(kept_sources, axis=0)
-        spectrum = np.fft.rfft(rows, n_fft, axis=-1)
+        # the frame's transforms by scipy.fft: the same pocketfft as numpy's, to the bit, but
+        # with its plans kept (numpy's computes the twiddle factors anew on every call)
+        spectrum = scipy.fft.rfft(rows, n_fft, axis=-1)
         # (previous/current filters, ear, bin)
         shape = (1 if same else 2, 2, spectrum.shape[1])
         # einsum writes every filter set's sums (no need to clear them first), unless there
@@ -672,7 +675,7 @@ class BinauralRenderer:
             # left = h_1 * n_1; right = h_Gamma * n_1 + h_sqrt(1 - Gamma^2) * n_2
             ears[:, 0] += white[0] * noise[0]
             ears[:, 1] += white[0] * noise[1] + white[1] * noise[2]
-        filtered = np.fft.irfft(ears, n_fft, axis=-1)[..., context:context + n]
+        filtered = scipy.fft.irfft(ears, n_fft, axis=-1)[..., context:context + n]
         if same:
             return filtered[0]
         # y = (1 - w) h_prev * x + w h_now * x

@@ -4,6 +4,7 @@ import sys
 
 import numpy as np
 import pytest
+import scipy.fft
 from scipy.io import wavfile
 
 from robot import binaural_model as bm
@@ -296,3 +297,19 @@ def test_noise_drawn_row_by_row_is_one_draw_of_both_rows():
     for row in rows:
         drawn.standard_normal(out=row)
     assert rows.tobytes() == np.random.default_rng(3).standard_normal((2, N)).tobytes()
+
+
+@pytest.mark.parametrize("rows, samples, n_fft", [(2, 320, 512), (6, 384, 512), (10, 384, 512),
+                                                  (3, 700, 1024)])
+def test_scipy_fft_of_a_frame_is_numpys_to_the_bit(rows, samples, n_fft):
+    # the renderer and the cue estimator transform their frames by scipy.fft, which keeps
+    # its plans, where numpy's computes them anew: the same pocketfft, the same numbers
+    rng = np.random.default_rng(rows)
+    for scale in (1e-6, 1.0, 1e3):
+        block = scale * rng.standard_normal((rows, samples))
+        block[0] = 0.0  # a row of zeros, as a silent source's
+        spectrum = np.fft.rfft(block, n_fft, axis=-1)
+        assert scipy.fft.rfft(block, n_fft, axis=-1).tobytes() == spectrum.tobytes()
+        ears = spectrum[:2] * spectrum[-1]
+        assert (scipy.fft.irfft(ears[None], n_fft, axis=-1).tobytes()
+                == np.fft.irfft(ears[None], n_fft, axis=-1).tobytes())
