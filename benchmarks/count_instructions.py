@@ -9,7 +9,13 @@ prints the difference per frame: the loop's instructions, construction excluded.
 The count does not depend on what else the machine is doing, where a wall-clock
 benchmark on a shared machine can vary by half from run to run; it is the measure to
 compare two versions of the code by. Python's string hashing is fixed
-(``PYTHONHASHSEED=0``) so that two counts of the same code agree to about 0.1 %. Each
+(``PYTHONHASHSEED=0``), and the thread pools of the BLAS and OpenCV builds are held to
+one thread from the process's start: ``threadpool_limits`` reaches only the libraries
+loaded before it, and the worker threads of those loaded after (scipy's and OpenCV's
+OpenBLAS) wait by spinning for as long as the machine's load makes them, which valgrind
+counts (the count of construction alone varied by up to 150 million instructions, 2 %,
+from one count of the same code to the next; a few percent of a short count's frames).
+So two counts of the same code agree to about 0.1 %. Each
 count takes about 5–10 minutes for the whole scenario (2000 frames), since valgrind runs
 the code some 50 times slower.
 """
@@ -49,8 +55,10 @@ def count(camera_every: int, frames: int) -> int:
     command = ["valgrind", "--tool=cachegrind", "--cache-sim=no",
                "--cachegrind-out-file=/dev/null", sys.executable, __file__,
                "--camera-every", str(camera_every), "--frames", str(frames), "--inner"]
-    done = subprocess.run(command, capture_output=True, text=True,
-                          env={**os.environ, "PYTHONHASHSEED": "0"}, check=False)
+    # one thread in every pool from the process's start (see the module docstring)
+    env = {**os.environ, "PYTHONHASHSEED": "0", "OPENBLAS_NUM_THREADS": "1",
+           "OMP_NUM_THREADS": "1", "OPENCV_FOR_THREADS_NUM": "1"}
+    done = subprocess.run(command, capture_output=True, text=True, env=env, check=False)
     found = _REFS.search(done.stderr)
     if done.returncode != 0 or found is None:
         raise RuntimeError(f"valgrind failed (exit {done.returncode}):\n{done.stderr[-2000:]}")
