@@ -530,8 +530,8 @@ class CueEstimator:
                                          + (1.0 - self._noise_leak) * noise)
             return FrameEstimate(empty, empty, empty, np.full(len(ild_bands), np.nan), math.nan,
                                  level, floor, head_yaw)
-        # scipy.fft: the same pocketfft as numpy's, to the bit, with its plans kept (numpy's
-        # computes the twiddle factors anew on every call)
+        # scipy.fft: the same transform as numpy's (with numpy 2, the same pocketfft, to the
+        # bit), with its plans kept where numpy's computes the twiddle factors anew each call
         spectra = scipy.fft.rfft(x * window, n_fft, axis=-1)
         cross = spectra[0, band] * np.conj(spectra[1, band])
         magnitude = np.abs(cross)

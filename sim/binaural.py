@@ -655,8 +655,9 @@ class BinauralRenderer:
                 rows = block.take(kept_rows, axis=0)
                 filters0 = spectra0.take(kept_sources, axis=0)
                 filters = filters0 if same else spectra.take(kept_sources, axis=0)
-        # the frame's transforms by scipy.fft: the same pocketfft as numpy's, to the bit, but
-        # with its plans kept (numpy's computes the twiddle factors anew on every call)
+        # the frame's transforms by scipy.fft: the same transform as numpy's (with numpy 2,
+        # the same pocketfft, to the bit), with its plans kept where numpy's computes the
+        # twiddle factors anew on every call
         spectrum = scipy.fft.rfft(rows, n_fft, axis=-1)
         # (previous/current filters, ear, bin)
         shape = (1 if same else 2, 2, spectrum.shape[1])
