@@ -15,9 +15,8 @@ loaded before it, and the worker threads of those loaded after (scipy's and Open
 OpenBLAS) wait by spinning for as long as the machine's load makes them, which valgrind
 counts (the count of construction alone varied by up to 150 million instructions, 2 %,
 from one count of the same code to the next; a few percent of a short count's frames).
-So two counts of the same code agree to about 0.1 %. Each
-count takes about 5–10 minutes for the whole scenario (2000 frames), since valgrind runs
-the code some 50 times slower.
+So two counts of the same code agree to about 0.1 %. Each count takes about 5–10 minutes
+for the whole scenario (2000 frames), since valgrind runs the code some 50 times slower.
 """
 
 from __future__ import annotations
