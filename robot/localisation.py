@@ -10,9 +10,9 @@ Each 20 ms frame, :class:`LocalisationExpert` takes the ear signals and the head
    (:mod:`robot.binaural_model`: Woodworth ITD, Brown & Duda head shadow);
 3. turns each lateral angle into the two world azimuths it allows, in front of and behind
    the interaural axis (``yaw + lateral`` and ``yaw + pi - lateral``), and tracks them with
-   filterpy Kalman filters (state: world azimuth and its rate; innovations wrapped to
-   +-pi; predict and update written out in closed form for the 2 x 2 case, cross-checked
-   against filterpy's own in the tests), with gating, global-nearest-neighbour
+   Kalman filters (state: world azimuth and its rate; innovations wrapped to +-pi;
+   filterpy's predict and update written out in closed form for the 2 x 2 case, on plain
+   floats, cross-checked against filterpy's own in the tests), with gating, global-nearest-neighbour
    assignment, track birth, confirmation and death, and a variance per track.
 
 Front and back are told apart by the head's own rotation: each unresolved track keeps one
@@ -661,21 +661,43 @@ def kalman_predict(kf: KalmanFilter, transition: tuple[float, float, float, floa
     ----------
     R. R. Labbe, filterpy, ``KalmanFilter.predict`` (``x = Fx``, ``P = FPF' + Q``).
     """
+    (x0,), (x1,) = kf.x.tolist()
+    (p00, p01), (p10, p11) = kf.P.tolist()
+    x0, x1, p00, p01, p10, p11 = predicted_state(x0, x1, p00, p01, p10, p11, transition,
+                                                 process_noise)
+    kf.x[0, 0], kf.x[1, 0] = x0, x1
+    kf.P[0, 0], kf.P[0, 1], kf.P[1, 0], kf.P[1, 1] = p00, p01, p10, p11
+
+
+def predicted_state(x0: float, x1: float, p00: float, p01: float, p10: float, p11: float,
+                    transition: tuple[float, float, float, float],
+                    process_noise: tuple[float, float, float, float]) -> tuple[float, ...]:
+    """:func:`kalman_predict` of a state held in plain floats: the same operations in the
+    same order, so the same bits.
+
+    Parameters
+    ----------
+    x0, x1 : float
+        The state ``x``.
+    p00, p01, p10, p11 : float
+        The covariance ``P``, row by row.
+    transition, process_noise : tuple of float
+        ``F`` and ``Q``, row by row.
+
+    Returns
+    -------
+    tuple of float
+        The predicted ``(x0, x1, p00, p01, p10, p11)``.
+    """
     f00, f01, f10, f11 = transition
     q00, q01, q10, q11 = process_noise
-    x, P = kf.x, kf.P
-    (x0,), (x1,) = x.tolist()
-    (p00, p01), (p10, p11) = P.tolist()
-    # x = Fx
-    x[0, 0] = f00 * x0 + f01 * x1
-    x[1, 0] = f10 * x0 + f11 * x1
     # P = FPF' + Q, with A = FP
     a00, a01 = f00 * p00 + f01 * p10, f00 * p01 + f01 * p11
     a10, a11 = f10 * p00 + f11 * p10, f10 * p01 + f11 * p11
-    P[0, 0] = a00 * f00 + a01 * f01 + q00
-    P[0, 1] = a00 * f10 + a01 * f11 + q01
-    P[1, 0] = a10 * f00 + a11 * f01 + q10
-    P[1, 1] = a10 * f10 + a11 * f11 + q11
+    # x = Fx
+    return (f00 * x0 + f01 * x1, f10 * x0 + f11 * x1,
+            a00 * f00 + a01 * f01 + q00, a00 * f10 + a01 * f11 + q01,
+            a10 * f00 + a11 * f01 + q10, a10 * f10 + a11 * f11 + q11)
 
 
 def kalman_update_first_state(kf: KalmanFilter, z: float, r: float, weight: float = 1.0) -> None:
@@ -708,15 +730,35 @@ def kalman_update_first_state(kf: KalmanFilter, z: float, r: float, weight: floa
     R. R. Labbe, filterpy, ``KalmanFilter.update``; Bar-Shalom, Li & Kirubarajan (2001)
     (the Joseph form of the covariance update).
     """
-    x, P = kf.x, kf.P
-    (x0,), (x1,) = x.tolist()
-    (p00, p01), (p10, p11) = P.tolist()
+    (x0,), (x1,) = kf.x.tolist()
+    (p00, p01), (p10, p11) = kf.P.tolist()
+    x0, x1, p00, p01, p10, p11 = updated_state(x0, x1, p00, p01, p10, p11, z, r, weight)
+    kf.x[0, 0], kf.x[1, 0] = x0, x1
+    kf.P[0, 0], kf.P[0, 1], kf.P[1, 0], kf.P[1, 1] = p00, p01, p10, p11
+
+
+def updated_state(x0: float, x1: float, p00: float, p01: float, p10: float, p11: float,
+                  z: float, r: float, weight: float = 1.0) -> tuple[float, ...]:
+    """:func:`kalman_update_first_state` of a state held in plain floats: the same operations
+    in the same order, so the same bits.
+
+    Parameters
+    ----------
+    x0, x1 : float
+        The state ``x``.
+    p00, p01, p10, p11 : float
+        The covariance ``P``, row by row.
+    z, r, weight : float
+        As for :func:`kalman_update_first_state`.
+
+    Returns
+    -------
+    tuple of float
+        The updated ``(x0, x1, p00, p01, p10, p11)``.
+    """
     y = z - x0  # y = z - Hx
     si = 1.0 / (p00 + r)  # S = HPH' + R
     k0, k1 = p00 * si, p10 * si  # K = PH' inv(S)
-    # x = x + Ky
-    x[0, 0] = x0 + k0 * y
-    x[1, 0] = x1 + k1 * y
     # P = (I-KH)P(I-KH)' + KRK', with I - KH = [[1 - k0, 0], [-k1, 1]] and M = (I-KH)P
     g = 1.0 - k0
     m00, m01 = g * p00, g * p01
@@ -725,16 +767,14 @@ def kalman_update_first_state(kf: KalmanFilter, z: float, r: float, weight: floa
     q00, q01 = m00 * g + k0r * k0, m01 - m00 * k1 + k0r * k1
     q10, q11 = m10 * g + k1r * k0, m11 - m10 * k1 + k1r * k1
     if weight >= 1.0:
-        P[0, 0], P[0, 1], P[1, 0], P[1, 1] = q00, q01, q10, q11
-        return
+        # x = x + Ky
+        return x0 + k0 * y, x1 + k1 * y, q00, q01, q10, q11
+    # PDA: x = x + b K y, P = (1 - b) P + b P_updated + b (1 - b) y^2 K K'
     b, c = weight, 1.0 - weight
-    x[0, 0] = x0 + b * k0 * y
-    x[1, 0] = x1 + b * k1 * y
     spread = b * c * y * y
-    P[0, 0] = c * p00 + b * q00 + spread * k0 * k0
-    P[0, 1] = c * p01 + b * q01 + spread * k0 * k1
-    P[1, 0] = c * p10 + b * q10 + spread * k1 * k0
-    P[1, 1] = c * p11 + b * q11 + spread * k1 * k1
+    return (x0 + b * k0 * y, x1 + b * k1 * y,
+            c * p00 + b * q00 + spread * k0 * k0, c * p01 + b * q01 + spread * k0 * k1,
+            c * p10 + b * q10 + spread * k1 * k0, c * p11 + b * q11 + spread * k1 * k1)
 
 
 def gated_assignment(cost: list[list[float]], gate2: float) -> list[tuple[int, int]]:
@@ -788,10 +828,31 @@ def gated_assignment(cost: list[list[float]], gate2: float) -> list[tuple[int, i
     return [(t, m) for t, m in zip(rows.tolist(), cols.tolist()) if cost[t][m] < gate2]
 
 
-@dataclass
+@dataclass(slots=True)
 class _Hypothesis:
-    kf: KalmanFilter
+    """One side of a track: its 2-state Kalman filter (world azimuth and rate, rad and
+    rad/s; covariance row by row) in plain floats, as a handful of scalar operations on
+    them cost less than numpy's item access to ``(2, 1)`` and ``(2, 2)`` arrays, and the
+    leaky sum of its log-likelihoods."""
+
+    azimuth: float
+    rate: float
+    p00: float
+    p01: float
+    p10: float
+    p11: float
     log_likelihood: float = 0.0
+
+    def predict(self, transition: tuple[float, ...], process_noise: tuple[float, ...]) -> None:
+        """:func:`kalman_predict` of this filter (:func:`predicted_state`)."""
+        (self.azimuth, self.rate, self.p00, self.p01, self.p10, self.p11) = predicted_state(
+            self.azimuth, self.rate, self.p00, self.p01, self.p10, self.p11, transition,
+            process_noise)
+
+    def update(self, z: float, r: float, weight: float) -> None:
+        """:func:`kalman_update_first_state` of this filter (:func:`updated_state`)."""
+        (self.azimuth, self.rate, self.p00, self.p01, self.p10, self.p11) = updated_state(
+            self.azimuth, self.rate, self.p00, self.p01, self.p10, self.p11, z, r, weight)
 
 
 @dataclass
@@ -809,10 +870,6 @@ class _TrackState:
     cone: float = 1.0
     fit: list = field(default_factory=lambda: [0.0] * 5)
 
-    @property
-    def kf(self) -> KalmanFilter:
-        return self.hypotheses[0].kf
-
 
 class AzimuthTracker:
     """Kalman tracking of world azimuths from lateral angles and the head's yaw.
@@ -826,7 +883,7 @@ class AzimuthTracker:
 
     Notes
     -----
-    Each hypothesis is a filterpy :class:`~filterpy.kalman.KalmanFilter` with state
+    Each hypothesis is a Kalman filter, held in plain floats, with state
     ``[azimuth, rate]``, ``F = [[1, dt], [0, exp(-dt / rate_decay_s)]]``, discrete
     white-noise acceleration ``Q`` and ``H = [1, 0]``; its predict and update steps are
     computed by :func:`kalman_predict` and :func:`kalman_update_first_state`, the same
@@ -858,7 +915,6 @@ class AzimuthTracker:
         dt = cfg.frame_s
         self._F = np.array([[1.0, dt], [0.0, math.exp(-dt / cfg.rate_decay_s)]])
         self._Q = Q_discrete_white_noise(dim=2, dt=dt, var=cfg.acceleration_noise**2)
-        self._H = np.array([[1.0, 0.0]])
         self._transition = tuple(self._F.ravel().tolist())
         self._process_noise = tuple(self._Q.ravel().tolist())
         self._leak = math.exp(-dt / cfg.llr_memory_s)
@@ -884,14 +940,9 @@ class AzimuthTracker:
         self._frame = 0
         self._next_id = 1
 
-    def _new_filter(self, azimuth: float, variance: float) -> KalmanFilter:
-        kf = KalmanFilter(dim_x=2, dim_z=1)
-        kf.x = np.array([[azimuth], [0.0]])
-        kf.F = self._F
-        kf.Q = self._Q
-        kf.H = self._H
-        kf.P = np.array([[variance, 0.0], [0.0, self._rate_variance]])
-        return kf
+    def _new_hypothesis(self, azimuth: float, variance: float) -> _Hypothesis:
+        """A hypothesis at rest at ``azimuth``, with that variance."""
+        return _Hypothesis(azimuth, 0.0, variance, 0.0, 0.0, self._rate_variance)
 
     def _lateral_variance(self, lateral: float, strength: float) -> float:
         ratio = self.head_radius_m / self.speed_of_sound_m_s
@@ -960,7 +1011,7 @@ class AzimuthTracker:
         self._frame += 1
         for track in self._tracks:
             for hypothesis in track.hypotheses:
-                kalman_predict(hypothesis.kf, self._transition, self._process_noise)
+                hypothesis.predict(self._transition, self._process_noise)
             track.active = False
         variances = [self._lateral_variance(theta, s) for theta, s in zip(lateral, strength)]
         # candidates per measurement: front psi + theta, back psi + pi - theta
@@ -977,7 +1028,7 @@ class AzimuthTracker:
                             key=lambda m: -strength[m])
         for m in unassigned:
             self._tracks.append(_TrackState(
-                hypotheses=[_Hypothesis(self._new_filter(bm.wrap_angle_float(c), variances[m]))
+                hypotheses=[self._new_hypothesis(bm.wrap_angle_float(c), variances[m])
                             for c in candidates[m]],
                 born_frame=self._frame, last_update_frame=self._frame))
         self._manage()
@@ -1050,9 +1101,9 @@ class AzimuthTracker:
             # this measurement read on the new cone: the hypotheses move with it
             shift = math.asin(sin_theta / cone) - math.asin(sin_theta / track.cone)
             for hypothesis in track.hypotheses:
-                front = abs(bm.wrap_angle_float(hypothesis.kf.x.item(0) - head_yaw)) <= 0.5 * math.pi
-                hypothesis.kf.x[0, 0] = bm.wrap_angle_float(
-                    hypothesis.kf.x.item(0) + (shift if front else -shift))
+                front = abs(bm.wrap_angle_float(hypothesis.azimuth - head_yaw)) <= 0.5 * math.pi
+                hypothesis.azimuth = bm.wrap_angle_float(
+                    hypothesis.azimuth + (shift if front else -shift))
         track.cone = cone
 
     @staticmethod
@@ -1073,14 +1124,14 @@ class AzimuthTracker:
         """
         wrap = bm.wrap_angle_float
         (a, b), (front, back) = track.hypotheses, candidates
-        a_azimuth, b_azimuth = a.kf.x.item(0), b.kf.x.item(0)
+        a_azimuth, b_azimuth = a.azimuth, b.azimuth
         a_front, a_back = wrap(front - a_azimuth), wrap(back - a_azimuth)
         b_front, b_back = wrap(front - b_azimuth), wrap(back - b_azimuth)
         a_takes_front, b_takes_front = abs(a_front) <= abs(a_back), abs(b_front) <= abs(b_back)
         nearer = ((a_front if a_takes_front else a_back), (b_front if b_takes_front else b_back))
         if a_takes_front != b_takes_front:
             return nearer
-        a_p, b_p = a.kf.P.item(0), b.kf.P.item(0)
+        a_p, b_p = a.p00, b.p00
         gap = wrap(a_azimuth - b_azimuth)
         if gap * gap >= 4.0 * (a_p + b_p):
             return nearer
@@ -1102,7 +1153,7 @@ class AzimuthTracker:
         for track, (candidates, variances) in zip(self._tracks, per_track):
             row = [math.inf] * n_meas
             for hypothesis in track.hypotheses:
-                azimuth, p00 = hypothesis.kf.x.item(0), hypothesis.kf.P.item(0)
+                azimuth, p00 = hypothesis.azimuth, hypothesis.p00
                 for m, (front, back) in enumerate(candidates):
                     v_front, v_back = wrap(front - azimuth), wrap(back - azimuth)
                     # d^2 = min(v^2) / (P_00 + R), the normalised innovation of the nearer
@@ -1119,27 +1170,26 @@ class AzimuthTracker:
         reported = 1.0
         for h, (hypothesis, innovation) in enumerate(
                 zip(track.hypotheses, self._paired_innovations(track, candidates, variance))):
-            kf = hypothesis.kf
-            azimuth, p00 = kf.x.item(0), kf.P.item(0)
-            S = p00 + variance
+            azimuth = hypothesis.azimuth
+            S = hypothesis.p00 + variance
             score, weight = self._score(innovation, S)
             if h == 0:
                 reported = weight
             hypothesis.log_likelihood = self._leak * hypothesis.log_likelihood + score
             if h and track.resolved:
                 continue  # the other side of a settled track is placed anew below
-            kalman_update_first_state(kf, azimuth + innovation, variance, weight)
-            kf.x[0, 0] = bm.wrap_angle_float(kf.x.item(0))
+            hypothesis.update(azimuth + innovation, variance, weight)
+            hypothesis.azimuth = bm.wrap_angle_float(hypothesis.azimuth)
         a, b = track.hypotheses
         threshold = self.config.front_back_llr
         track.llr = b.log_likelihood - a.log_likelihood
         if track.resolved:
             # the other side: where the source is if the settled side is its mirror image,
             # the measurement's other candidate, standing still
-            nearer = a.kf.x.item(0) + self._innovation(a.kf.x.item(0), candidates)
-            b.kf.x[0, 0] = bm.wrap_angle_float(candidates[0] + candidates[1] - nearer)
-            b.kf.x[1, 0] = 0.0
-            np.copyto(b.kf.P, a.kf.P)
+            nearer = a.azimuth + self._innovation(a.azimuth, candidates)
+            b.azimuth = bm.wrap_angle_float(candidates[0] + candidates[1] - nearer)
+            b.rate = 0.0
+            b.p00, b.p01, b.p10, b.p11 = a.p00, a.p01, a.p10, a.p11
         if track.llr >= threshold or (not track.resolved and track.llr <= -threshold):
             if track.llr > 0:
                 track.hypotheses = [b, a]
@@ -1175,7 +1225,7 @@ class AzimuthTracker:
         self._tracks, confirmed = [], []
         for track in kept:
             if track.id:
-                azimuth = track.kf.x.item(0)
+                azimuth = track.hypotheses[0].azimuth
                 if any(abs(bm.wrap_angle_float(azimuth - other)) < cfg.merge_distance
                        for other in confirmed):
                     continue
@@ -1187,13 +1237,13 @@ class AzimuthTracker:
         dt = self.config.frame_s
         out = []
         for track in sorted([t for t in self._tracks if t.id], key=attrgetter("id")):
-            (azimuth,), (rate,) = track.kf.x.tolist()
-            out.append(Track(id=track.id, azimuth_world=bm.wrap_angle_float(azimuth),
-                             variance=track.kf.P.item(0), rate=rate,
+            reported = track.hypotheses[0]
+            out.append(Track(id=track.id, azimuth_world=bm.wrap_angle_float(reported.azimuth),
+                             variance=reported.p00, rate=reported.rate,
                              active=track.active, front_back_resolved=track.resolved,
                              age_s=(self._frame - track.born_frame) * dt,
                              silent_s=(self._frame - track.last_update_frame) * dt,
-                             mirror_world=(bm.wrap_angle_float(track.hypotheses[1].kf.x.item(0))
+                             mirror_world=(bm.wrap_angle_float(track.hypotheses[1].azimuth)
                                            if not track.resolved else math.nan),
                              elevation=math.acos(track.cone)))
         return tuple(out)

@@ -354,6 +354,38 @@ def test_closed_form_kalman_steps_match_filterpy(seed):
                 assert np.allclose(fast.P, reference.P, rtol=0, atol=1e-12)
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_tracker_hypotheses_in_plain_floats_step_as_the_filters_on_arrays(seed):
+    """A track hypothesis holds its filter in plain floats: its predict and (weighted)
+    update give the bits of kalman_predict and kalman_update_first_state on filterpy's
+    arrays, and stay with filterpy's own steps."""
+    rng = np.random.default_rng(seed)
+    tracker = AzimuthTracker(TrackerConfig())
+    azimuth, variance = rng.uniform(-np.pi, np.pi), rng.uniform(1e-4, 0.1)
+    hypothesis = tracker._new_hypothesis(azimuth, variance)
+    p0 = np.diag([variance, tracker._rate_variance])
+    arrays = _filterpy_reference([azimuth, 0.0], p0, tracker._F, tracker._Q)
+    reference = _filterpy_reference([azimuth, 0.0], p0, tracker._F, tracker._Q)
+    for _ in range(200):
+        hypothesis.predict(tracker._transition, tracker._process_noise)
+        kalman_predict(arrays, tracker._transition, tracker._process_noise)
+        reference.predict()
+        if rng.random() < 0.7:
+            z, r = hypothesis.azimuth + rng.normal(scale=0.1), rng.uniform(1e-5, 1e-1)
+            weight = 1.0 if rng.random() < 0.5 else rng.uniform(0.0, 1.0)
+            hypothesis.update(z, r, weight)
+            kalman_update_first_state(arrays, z, r, weight)
+            if weight == 1.0:
+                reference.update(np.array([[z]]), R=np.array([[r]]))
+            else:
+                reference.x[:], reference.P[:] = arrays.x, arrays.P
+        state = [hypothesis.azimuth, hypothesis.rate,
+                 hypothesis.p00, hypothesis.p01, hypothesis.p10, hypothesis.p11]
+        assert state == arrays.x.ravel().tolist() + arrays.P.ravel().tolist()
+        assert np.allclose(arrays.x, reference.x, rtol=0, atol=1e-12)
+        assert np.allclose(arrays.P, reference.P, rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("weight", [0.0, 0.3, 0.9])
 def test_weighted_update_is_the_data_association_mixture(weight):
     """With weight b, the update is the PDA mixture of 'the measurement is the source's'
