@@ -1000,14 +1000,12 @@ class AzimuthTracker:
         if not _is_number(head_yaw) or not math.isfinite(head_yaw):
             raise ValueError(f"head_yaw must be a finite number of radians, got {head_yaw!r}")
         lateral, strength, head_yaw = lateral.tolist(), strength.tolist(), float(head_yaw)
-        if not all(map(math.isfinite, lateral + strength)):
-            raise ValueError("lateral and strength must be finite")
-        if any(abs(theta) > 0.5 * math.pi for theta in lateral):
-            raise ValueError(f"lateral angles must be radians in [-pi/2, pi/2], got "
-                             f"{max(lateral, key=abs)!r}")
-        if any(not 0.0 < s <= 1.0 for s in strength):
-            raise ValueError(f"strength must be GCC-PHAT peak heights in (0, 1], got "
-                             f"{next(s for s in strength if not 0.0 < s <= 1.0)!r}")
+        half_pi = 0.5 * math.pi
+        # one pass over the values in range (NaN and inf are not); the checks that name the
+        # fault only for a frame that fails it
+        for theta, s in zip(lateral, strength):
+            if not (-half_pi <= theta <= half_pi and 0.0 < s <= 1.0):
+                self._check_measurements(lateral, strength)
         self._frame += 1
         for track in self._tracks:
             for hypothesis in track.hypotheses:
@@ -1024,8 +1022,9 @@ class AzimuthTracker:
             track_candidates, track_variances = per_track[t]
             weight = self._correct(track, track_candidates[m], track_variances[m])
             self._fit_cone(track, lateral[m], variances[m], head_yaw, weight)
-        unassigned = sorted(set(range(len(lateral))) - {m for _, m in assigned},
-                            key=lambda m: -strength[m])
+        # new tracks from the measurements no track took, strongest first (none, on most frames)
+        unassigned = [] if len(assigned) == len(lateral) else sorted(
+            set(range(len(lateral))) - {m for _, m in assigned}, key=lambda m: -strength[m])
         for m in unassigned:
             self._tracks.append(_TrackState(
                 hypotheses=[self._new_hypothesis(bm.wrap_angle_float(c), variances[m])
@@ -1033,6 +1032,18 @@ class AzimuthTracker:
                 born_frame=self._frame, last_update_frame=self._frame))
         self._manage()
         return self.tracks()
+
+    @staticmethod
+    def _check_measurements(lateral: list[float], strength: list[float]) -> None:
+        """Raise the ``ValueError`` that names what is wrong with a frame's measurements."""
+        if not all(map(math.isfinite, lateral + strength)):
+            raise ValueError("lateral and strength must be finite")
+        if any(abs(theta) > 0.5 * math.pi for theta in lateral):
+            raise ValueError(f"lateral angles must be radians in [-pi/2, pi/2], got "
+                             f"{max(lateral, key=abs)!r}")
+        if any(not 0.0 < s <= 1.0 for s in strength):
+            raise ValueError(f"strength must be GCC-PHAT peak heights in (0, 1], got "
+                             f"{next(s for s in strength if not 0.0 < s <= 1.0)!r}")
 
     def _candidates(self, cone: float, lateral: list[float], variances: list[float],
                     head_yaw: float, horizontal: list[tuple[float, float]]):
@@ -1148,16 +1159,20 @@ class AzimuthTracker:
         if not self._tracks or n_meas == 0:
             return []
         gate2 = self.config.gate**2
-        wrap = bm.wrap_angle_float
+        pi, two_pi = math.pi, 2.0 * math.pi
         cost = []
         for track, (candidates, variances) in zip(self._tracks, per_track):
             row = [math.inf] * n_meas
             for hypothesis in track.hypotheses:
                 azimuth, p00 = hypothesis.azimuth, hypothesis.p00
                 for m, (front, back) in enumerate(candidates):
-                    v_front, v_back = wrap(front - azimuth), wrap(back - azimuth)
+                    # the innovations wrapped as bm.wrap_angle_float does, written out: the
+                    # innermost loop of the tracker
+                    v_front = (front - azimuth + pi) % two_pi - pi
+                    v_back = (back - azimuth + pi) % two_pi - pi
+                    v_front, v_back = v_front * v_front, v_back * v_back
                     # d^2 = min(v^2) / (P_00 + R), the normalised innovation of the nearer
-                    d2 = min(v_front * v_front, v_back * v_back) / (p00 + variances[m])
+                    d2 = (v_front if v_front <= v_back else v_back) / (p00 + variances[m])
                     if d2 < row[m]:
                         row[m] = d2
             cost.append(row)
@@ -1237,15 +1252,16 @@ class AzimuthTracker:
         dt = self.config.frame_s
         out = []
         for track in sorted([t for t in self._tracks if t.id], key=attrgetter("id")):
-            reported = track.hypotheses[0]
-            out.append(Track(id=track.id, azimuth_world=bm.wrap_angle_float(reported.azimuth),
-                             variance=reported.p00, rate=reported.rate,
-                             active=track.active, front_back_resolved=track.resolved,
-                             age_s=(self._frame - track.born_frame) * dt,
-                             silent_s=(self._frame - track.last_update_frame) * dt,
-                             mirror_world=(bm.wrap_angle_float(track.hypotheses[1].azimuth)
-                                           if not track.resolved else math.nan),
-                             elevation=math.acos(track.cone)))
+            reported, other = track.hypotheses
+            # the fields in order (id, azimuth_world, variance, rate, active,
+            # front_back_resolved, age_s, silent_s, mirror_world, elevation): a frozen
+            # dataclass takes positional arguments faster than keywords
+            out.append(Track(track.id, bm.wrap_angle_float(reported.azimuth), reported.p00,
+                             reported.rate, track.active, track.resolved,
+                             (self._frame - track.born_frame) * dt,
+                             (self._frame - track.last_update_frame) * dt,
+                             bm.wrap_angle_float(other.azimuth) if not track.resolved else math.nan,
+                             math.acos(track.cone)))
         return tuple(out)
 
 
