@@ -68,12 +68,12 @@ from dataclasses import dataclass, field
 from operator import attrgetter
 
 import numpy as np
-import scipy.fft
 from filterpy.common import Q_discrete_white_noise
 from filterpy.kalman import KalmanFilter
 from scipy.optimize import linear_sum_assignment
 
 from robot import binaural_model as bm
+from robot import fft
 from robot.checks import is_number as _is_number
 
 #: Reference sound pressure for dB SPL, pascals.
@@ -521,7 +521,7 @@ class CueEstimator:
         floor = self._noise_floor(level)
         if level < cfg.min_level_db_spl or level < floor + cfg.noise_margin_db:
             if cfg.noise_weighting and math.isfinite(floor) and math.isfinite(level):
-                spectra = scipy.fft.rfft(x * window, n_fft, axis=-1)
+                spectra = fft.rfft(x * window, n_fft)
                 noise = np.abs(spectra[0, band] * np.conj(spectra[1, band]))
                 if self._noise_cross is None or self._noise_cross.shape != noise.shape:
                     self._noise_cross = noise
@@ -530,9 +530,10 @@ class CueEstimator:
                                          + (1.0 - self._noise_leak) * noise)
             return FrameEstimate(empty, empty, empty, np.full(len(ild_bands), np.nan), math.nan,
                                  level, floor, head_yaw)
-        # scipy.fft: the same transform as numpy's (with numpy 2, the same pocketfft, to the
-        # bit), with its plans kept where numpy's computes the twiddle factors anew each call
-        spectra = scipy.fft.rfft(x * window, n_fft, axis=-1)
+        # scipy's pocketfft (robot.fft): the same transform as numpy's (with numpy 2, the same
+        # pocketfft, to the bit), with its plans kept where numpy's computes the twiddle
+        # factors anew each call
+        spectra = fft.rfft(x * window, n_fft)
         cross = spectra[0, band] * np.conj(spectra[1, band])
         magnitude = np.abs(cross)
         # a floor for the bins that are (nearly) zero; positive even when every bin is, as

@@ -54,10 +54,10 @@ from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
-import scipy.fft
 from scipy.io import wavfile
 
 from robot import binaural_model as bm
+from robot import fft
 from robot.checks import all_finite as _all_finite
 from robot.checks import is_number as _is_number
 from sim.outputs import atomic_write_bytes
@@ -655,10 +655,10 @@ class BinauralRenderer:
                 rows = block.take(kept_rows, axis=0)
                 filters0 = spectra0.take(kept_sources, axis=0)
                 filters = filters0 if same else spectra.take(kept_sources, axis=0)
-        # the frame's transforms by scipy.fft: the same transform as numpy's (with numpy 2,
-        # the same pocketfft, to the bit), with its plans kept where numpy's computes the
-        # twiddle factors anew on every call
-        spectrum = scipy.fft.rfft(rows, n_fft, axis=-1)
+        # the frame's transforms by scipy's pocketfft (robot.fft): the same transform as
+        # numpy's (with numpy 2, the same pocketfft, to the bit), with its plans kept where
+        # numpy's computes the twiddle factors anew on every call
+        spectrum = fft.rfft(rows, n_fft)
         # (previous/current filters, ear, bin)
         shape = (1 if same else 2, 2, spectrum.shape[1])
         # einsum writes every filter set's sums (no need to clear them first), unless there
@@ -676,7 +676,7 @@ class BinauralRenderer:
             # left = h_1 * n_1; right = h_Gamma * n_1 + h_sqrt(1 - Gamma^2) * n_2
             ears[:, 0] += white[0] * noise[0]
             ears[:, 1] += white[0] * noise[1] + white[1] * noise[2]
-        filtered = scipy.fft.irfft(ears, n_fft, axis=-1)[..., context:context + n]
+        filtered = fft.irfft(ears, n_fft)[..., context:context + n]
         if same:
             return filtered[0]
         # y = (1 - w) h_prev * x + w h_now * x
@@ -685,7 +685,8 @@ class BinauralRenderer:
     def _heard(self, channels: np.ndarray) -> np.ndarray:
         """Which sources have a sample other than zero in their two rows of the block
         (``channels``, shape ``(2 S, m)``): shape ``(S,)``, bool."""
-        return channels.reshape(self.n_sources, -1).any(axis=1)
+        # (ndarray.any is this reduction behind a Python wrapper)
+        return np.logical_or.reduce(channels.reshape(self.n_sources, -1), axis=1)
 
     def _selection(self, sounding: np.ndarray, n_rows: int) -> tuple[int, np.ndarray, np.ndarray]:
         """For the sources heard (``sounding``, shape ``(S,)``, bool): how many they are,

@@ -4,10 +4,10 @@ import sys
 
 import numpy as np
 import pytest
-import scipy.fft
 from scipy.io import wavfile
 
 from robot import binaural_model as bm
+from robot import fft
 from sim.binaural import (BinauralConfig, BinauralRenderer, SofaHead, source_geometry,
                           write_wav, yaw_head_pose)
 from sim.outputs import OutputDir
@@ -302,21 +302,22 @@ def test_noise_drawn_row_by_row_is_one_draw_of_both_rows():
 @pytest.mark.parametrize("rows, samples, n_fft", [(2, 320, 512), (6, 384, 512), (10, 384, 512),
                                                   (3, 700, 1024)])
 def test_scipy_fft_of_a_frame_is_numpys(rows, samples, n_fft):
-    # The renderer and the cue estimator transform their frames by scipy.fft, which keeps
-    # its plans, where numpy's computes them anew: the same transform, zero-padded to n_fft
-    # along the last axis. (With numpy 2.4 and scipy 1.17 both run the same pocketfft and
-    # the numbers are the same to the bit, which the project checked on the loop's whole
-    # output; other versions may differ in the last bits, so that is not asserted here.)
+    # The renderer and the cue estimator transform their frames by scipy's pocketfft
+    # (robot.fft), which keeps its plans, where numpy's computes them anew: the same
+    # transform, zero-padded to n_fft along the last axis. (With numpy 2.4 and scipy 1.17
+    # both run the same pocketfft and the numbers are the same to the bit, which the project
+    # checked on the loop's whole output; other versions may differ in the last bits, so
+    # that is not asserted here.)
     rng = np.random.default_rng(rows)
     for scale in (1e-6, 1.0, 1e3):
         block = scale * rng.standard_normal((rows, samples))
         block[0] = 0.0  # a row of zeros, as a silent source's
         spectrum = np.fft.rfft(block, n_fft, axis=-1)
-        ours = scipy.fft.rfft(block, n_fft, axis=-1)
+        ours = fft.rfft(block, n_fft)
         assert ours.shape == spectrum.shape and not ours[0].any()
         np.testing.assert_allclose(ours, spectrum, rtol=0, atol=1e-12 * np.abs(spectrum).max())
         ears = spectrum[:2] * spectrum[-1]
-        back = scipy.fft.irfft(ears[None], n_fft, axis=-1)
+        back = fft.irfft(ears[None], n_fft)
         expected = np.fft.irfft(ears[None], n_fft, axis=-1)
         assert back.shape == expected.shape
         np.testing.assert_allclose(back, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
