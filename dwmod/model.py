@@ -1,7 +1,7 @@
 """The Dynamic Weighting model (DWmod), batched over independent runs.
 
 One :class:`DynamicWeighting` holds ``n_runs`` independent robots, each with up to
-``n_objects`` object slots; a single robot is a batch of one (the same code path). Each
+``n_objects`` object slots; a single robot is a batch of one (the same steps). Each
 call to :meth:`DynamicWeighting.step` is one frame of Algorithm 1:
 
 1. each present object's category from its labels (Eq. 4);
@@ -11,7 +11,9 @@ call to :meth:`DynamicWeighting.step` is one frame of Algorithm 1:
 5. the object of maximal weight, and the motor order θ_m[n] (Eq. 10).
 
 Everything is numpy over arrays shaped ``(n_runs, n_objects)``; nothing here knows about
-the simulator or the robot.
+the simulator or the robot. One robot in one environment (the closed loop's model) takes
+the same steps in plain Python over its few slots (:meth:`DynamicWeighting._step_one`),
+where numpy's cost per call would be most of the work.
 
 References
 ----------
@@ -21,13 +23,21 @@ of Multimodal Feedback Loops: the Dynamic Weighting Model", §III-B and Algorith
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from dwmod.categories import CategorySpace
 from dwmod.config import ModelConfig
-from dwmod.weights import Strategy, StrategyInputs, make_strategy
+from dwmod.weights import (
+    BinaryStrategy,
+    DynamicStrategy,
+    ReflexStrategy,
+    Strategy,
+    StrategyInputs,
+    make_strategy,
+)
 
 #: The selection rank of a slot that does not contend for the focus (see step).
 _BELOW_ANY_RANK = np.iinfo(np.int64).min
@@ -145,6 +155,16 @@ class DynamicWeighting:
         self.rest_azimuth = float(rest_azimuth)
         self._runs = np.arange(self.n_runs)
         self._sizes = np.asarray(self.space.label_counts)                 # (M,)
+        # one robot, one environment, counts of objects, a strategy of the registry: the
+        # plain-Python step (the options it does not take, observation counts, accumulated
+        # category sets and pooling, need the environments' tables; another strategy, the
+        # arrays it is given; they go through the arrays)
+        cfg = self.config
+        self._one = (self.n_runs == 1 and self.n_environments == 1
+                     and cfg.count != "observations" and cfg.category_set == "present"
+                     and not cfg.pool_similar
+                     and type(strategy) in (DynamicStrategy, BinaryStrategy, ReflexStrategy))
+        self._strides = self.space.strides.tolist()
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -284,6 +304,8 @@ class DynamicWeighting:
     # ------------------------------------------------------------------ one frame
     def step(self, obs: Observations) -> MotorOrder:
         """Advance every run by one frame (Algorithm 1) and return the motor order."""
+        if self._one:
+            return self._step_one(obs)
         cfg = self.config
         labels, sensed, present, active, azimuth = self._inputs(obs)
         self._present = present
@@ -396,6 +418,19 @@ class DynamicWeighting:
     def _inputs(self, obs: Observations):
         """Validated inputs, objects first: labels ``(J, M, B)``, the rest ``(J, B)``;
         sensed as given, batch-first (``None`` if not given)."""
+        labels, present, active, azimuth, sensed = self._checked_shapes(obs)
+        # checked batch-first: the caller's array, often contiguous, modalities last
+        if np.minimum.reduce(labels, axis=None) < 0 \
+                or np.logical_or.reduce(labels >= self._sizes, axis=None):
+            raise self._label_range_error()
+        labels = labels.transpose(1, 2, 0)
+        present = present.T.astype(bool, copy=False)
+        active = present & active.T.astype(bool, copy=False)
+        return labels, sensed, present, active, azimuth.T.astype(float, copy=False)
+
+    def _checked_shapes(self, obs: Observations):
+        """The observations' arrays, batch-first as given, with their shapes and the labels'
+        type checked: labels, present, active, azimuth, and sensed (``None`` if not given)."""
         B, J, M = self.n_runs, self.n_objects, self.space.n_modalities
         labels = np.asarray(obs.labels)
         if labels.shape != (B, J, M):
@@ -405,7 +440,7 @@ class DynamicWeighting:
             value = np.asarray(getattr(obs, name))
             if value.shape != (B, J):
                 raise ValueError(f"{name} must have shape {(B, J)}, got {value.shape}")
-            arrays.append(value.T)
+            arrays.append(value)
         # np.issubdtype(labels.dtype, np.integer), without its overhead
         integer_labels = issubclass(labels.dtype.type, np.integer)
         if not integer_labels:
@@ -413,16 +448,142 @@ class DynamicWeighting:
         sensed = None if obs.sensed is None else np.asarray(obs.sensed)
         if sensed is not None and sensed.shape != (B, J, M):
             raise ValueError(f"sensed must have shape {(B, J, M)}, got {sensed.shape}")
-        # checked batch-first: the caller's array, often contiguous, modalities last
-        if np.minimum.reduce(labels, axis=None) < 0 \
-                or np.logical_or.reduce(labels >= self._sizes, axis=None):
-            raise ValueError(
-                f"labels must be in [0, label_counts) = {self.space.label_counts} per modality"
-            )
-        labels = labels.transpose(1, 2, 0)
-        present = arrays[0].astype(bool, copy=False)
-        active = present & arrays[1].astype(bool, copy=False)
-        return labels, sensed, present, active, arrays[2].astype(float, copy=False)
+        return labels, arrays[0], arrays[1], arrays[2], sensed
+
+    def _label_range_error(self) -> ValueError:
+        return ValueError(
+            f"labels must be in [0, label_counts) = {self.space.label_counts} per modality"
+        )
+
+    def _step_one(self, obs: Observations) -> MotorOrder:
+        """:meth:`step` of one robot in one environment, slot by slot in plain Python.
+
+        The batched step's operations on each slot's values, in its order: the counts,
+        ranks and time indices are integers, and the weights are the strategy's table
+        values, so the motor order has the same bits. The state stays in the arrays (read
+        once and written back once a frame), for :meth:`retire`, the properties and the
+        window of votes, which :meth:`_window_labels` keeps as ever.
+        """
+        cfg = self.config
+        J = self.n_objects
+        labels, present, active, azimuth, sensed = self._checked_shapes(obs)
+        rows = labels[0].tolist()
+        sizes = self.space.label_counts
+        for row in rows:
+            for label, size in zip(row, sizes):
+                if not 0 <= label < size:
+                    raise self._label_range_error()
+        present = present.T.astype(bool, copy=False)           # (J, 1), as the state keeps it
+        self._present = present
+        here = present[:, 0].tolist()
+        active = [p and bool(a) for p, a in zip(here, active[0].tolist())]
+        azimuth = azimuth[0].tolist()
+
+        # Eq. (4): the category of each present object; absent objects keep theirs.
+        if cfg.labelling == "window":
+            labels = labels.transpose(1, 2, 0)
+            sensed = (np.ones(labels.shape, dtype=bool) if sensed is None
+                      else sensed.astype(bool, copy=False).transpose(1, 2, 0))
+            rows = self._window_labels(labels, present, sensed)[:, :, 0].tolist()
+        strides = self._strides
+        member = self._member[:, 0].tolist()
+        category = self._category[:, 0].tolist()
+        keep = cfg.unperceived == "keep"
+        by_category = cfg.time_index == "category"
+        changed = [False] * J
+        for j, row in enumerate(rows):
+            observed = row[0]
+            for label, stride in zip(row[1:], strides[1:]):
+                observed += label * stride
+            present_perceived = here[j] and observed != 0   # at least one expert gave a label
+            if present_perceived:
+                member[j] = True
+            if present_perceived if keep else here[j] and member[j]:
+                changed[j] = observed != category[j]
+                category[j] = observed
+
+        # Eq. (5): |c| and N_i over the current environment.
+        counted = ([m and p for m, p in zip(member, here)] if cfg.members == "present"
+                   else member)
+        counts = [0] * self.space.n_categories
+        for c, counts_it in zip(category, counted):
+            if counts_it:
+                counts[c] += 1
+        if self._has_memory:
+            counts = [a + b for a, b in zip(counts, self._memory[0, :, 0].tolist())]
+        total = sum(counts)
+        n_categories = sum(count > 0 for count in counts)
+
+        # Eq. (7)-(8): |c| |C| < N; Eq. (9)'s time index; the strategy's weight.
+        strict = cfg.comparison == "strict"
+        others = cfg.count == "others"
+        alone = cfg.alone_incongruent and cfg.count == "objects"
+        n = self._n[:, 0].tolist()
+        was_incongruent = self._incongruent[:, 0].tolist()
+        was_active = self._was_active[:, 0].tolist()
+        kind = type(self.strategy)
+        table, n_max = DynamicStrategy._TABLE_LIST, DynamicStrategy._N_MAX
+        incongruent, weights, candidates = [], [], []
+        for j in range(J):
+            size, slot_total = counts[max(category[j], 0)], total
+            if others:
+                # the object against the others: |c| - 1 of the N - 1 other objects
+                size -= counted[j]
+                slot_total -= counted[j]
+            lhs = size * n_categories
+            congruence = lhs < slot_total if strict else lhs <= slot_total
+            if others:
+                congruence = congruence or slot_total == 0
+            elif alone:
+                congruence = congruence or slot_total == 1
+            congruence = congruence and member[j]
+            incongruent.append(congruence)
+            restart = congruence != was_incongruent[j] or (by_category and changed[j])
+            n[j] = (1 if restart else n[j] + 1) if member[j] else 0
+            onset = active[j] and not was_active[j]
+            eligible = member[j] or onset
+            if kind is DynamicStrategy:
+                weight = table[min(n[j], n_max)]
+                weight = weight if congruence else -weight
+            elif kind is BinaryStrategy:
+                weight = 1.0 if congruence else -1.0
+            else:  # ReflexStrategy
+                weight = 1.0 if onset else -1.0
+            weight = weight if eligible else -1.0
+            weights.append(weight)
+            candidates.append(weight if here[j] and eligible else -math.inf)
+
+        # Algorithm 1: the object of maximal weight; Eq. (10): turn if w > threshold.
+        best_weight = max(candidates)
+        triggered = best_weight > cfg.threshold
+        if cfg.selection == "newest":
+            floor = cfg.threshold
+            contenders = [c > floor for c in candidates]
+        else:
+            floor = best_weight - cfg.tie_tolerance if cfg.tie_tolerance else best_weight
+            contenders = [c >= floor for c in candidates]
+        # the contender whose state began last, ties to the focus, then to the lowest slot
+        focus = int(self.focus[0])
+        rank = [(-2 * n_j if contender else _BELOW_ANY_RANK) + (j == focus)
+                for j, (n_j, contender) in enumerate(zip(n, contenders))]
+        best = rank.index(max(rank))
+        if cfg.idle == "hold":
+            if triggered:
+                self.focus[0], self.motor[0] = best, azimuth[best]
+        else:
+            self.focus[0] = best if triggered else -1
+            self.motor[0] = azimuth[best] if triggered else self.rest_azimuth
+        self._member[:, 0] = member
+        self._category[:, 0] = category
+        self._incongruent[:, 0] = incongruent
+        self._n[:, 0] = n
+        self._was_active[:, 0] = active
+        self.frame += 1
+        return MotorOrder(azimuth=self.motor.copy(), focus=self.focus.copy(),
+                          triggered=np.array([triggered]), weights=np.array([weights]),
+                          incongruent=np.array([incongruent]),
+                          category=np.array([[c if m else -1 for c, m in zip(category, member)]],
+                                            dtype=np.int64))
 
     def _encode(self, labels: np.ndarray) -> np.ndarray:
         """Category codes of ``(J, M, B)`` labels, ``(J, B)`` int64 (Eq. 4)."""

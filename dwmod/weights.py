@@ -117,6 +117,8 @@ class DynamicStrategy(Strategy):
     name = "dynamic"
     _N_MAX = 64
     _TABLE = dynamic_weight(np.arange(_N_MAX + 1), np.ones(_N_MAX + 1, dtype=bool))
+    #: The table as Python floats, for the model's one-robot step.
+    _TABLE_LIST = _TABLE.tolist()
 
     def weights(self, inputs: StrategyInputs) -> np.ndarray:
         s = self._TABLE.take(np.minimum(inputs.n, self._N_MAX))   # the method: cheaper than []

@@ -309,6 +309,43 @@ def test_batch_equals_runs_one_by_one(strategy, config):
             np.testing.assert_array_equal(one.weights[0], out.weights[r])
 
 
+@pytest.mark.parametrize("strategy", ["dynamic", "binary", "reflex"])
+@pytest.mark.parametrize("config", [
+    ModelConfig(), ModelConfig(window_frames=3), frame_labels(), ModelConfig(count="others"),
+    ModelConfig(comparison="inclusive", alone_incongruent=False),
+    ModelConfig(time_index="category", idle="rest"), ModelConfig(members="present"),
+    ModelConfig(selection="newest", unperceived="category"), ModelConfig(tie_tolerance=0.01)])
+def test_one_robot_steps_as_a_batch_does(strategy, config):
+    # One robot in one environment is stepped slot by slot in plain Python; in a batch of
+    # two (the arrays' path) its run gives the same orders, weights, congruence,
+    # categories and state to the bit, with the experts' inputs coming and going (sensed)
+    # and slots retired on the way.
+    rng = np.random.default_rng(11)
+    J = 5
+    single = DynamicWeighting(LABELS, J, 1, strategy, config, rest_azimuth=0.4)
+    batch = DynamicWeighting(LABELS, J, 2, strategy, config, rest_azimuth=0.4)
+    assert single._one and not batch._one
+    for frame in range(300):
+        labels = np.stack([rng.integers(0, 4, (2, J)), rng.integers(0, 3, (2, J))], -1)
+        present = rng.random((2, J)) < 0.8
+        sensed = rng.random((2, J, 2)) < 0.9
+        o = Observations(azimuth=rng.uniform(-3, 3, (2, J)), labels=labels, present=present,
+                         active=present & (labels[..., 0] != 0), sensed=sensed)
+        one = single.step(Observations(o.azimuth[:1], o.labels[:1], o.present[:1],
+                                       o.active[:1], o.sensed[:1]))
+        both = batch.step(o)
+        for name in ("azimuth", "focus", "triggered", "weights", "incongruent", "category"):
+            ours, theirs = getattr(one, name), getattr(both, name)[:1]
+            assert ours.dtype == theirs.dtype and ours.tobytes() == np.ascontiguousarray(
+                theirs).tobytes(), (frame, name)
+        for name in ("n", "member", "category"):
+            assert np.array_equal(getattr(single, name), getattr(batch, name)[:1]), (frame, name)
+        if frame % 37 == 36:
+            retired = rng.random(J) < 0.4
+            single.retire(retired[None])
+            batch.retire(np.stack([retired, ~retired]))
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from(["dynamic", "binary", "reflex"]))
 def test_weights_in_range_and_no_warnings_for_random_inputs(seed, strategy):
