@@ -336,10 +336,13 @@ class TrackSlots:
         track_ids = [int(track) for track in track_ids]
         held = [slot_of.get(track, -1) for track in track_ids]
         slots = np.array(held, dtype=np.int64)
-        live = set(track_ids)
-        alive = np.array([track in live for track in holders], dtype=bool)
-        held_now = any(slot >= 0 for slot in held)
-        for k in [k for k, (slot, seen) in enumerate(zip(held, perceived)) if slot < 0 and seen]:
+        # the tracks that take a slot now (rare): the live slots only for them
+        needing = [k for k, (slot, seen) in enumerate(zip(held, perceived)) if slot < 0 and seen]
+        if needing:
+            live = set(track_ids)
+            alive = np.array([track in live for track in holders], dtype=bool)
+            held_now = any(slot >= 0 for slot in held)
+        for k in needing:
             gone = (self.track_of_slot >= 0) & ~alive
             gap = np.abs(wrap_angle(azimuths[k] - self._last_azimuth))
             if held_now and ((gap <= self.reid_gate) & alive).any():
@@ -514,7 +517,8 @@ class CoSimulation:
         yaw = head_yaw_from_rotation(rotation)
         previous = yaw if self._last_yaw is None else self._last_yaw
         self._last_yaw = yaw
-        emitting = sounding & signals.any(axis=1)
+        # (np.logical_or.reduce: ndarray.any without its Python wrapper)
+        emitting = sounding & np.logical_or.reduce(signals, axis=1)
         if self.oracle is not None:
             tracks = self.oracle.process(truth, emitting)
         else:
@@ -530,7 +534,7 @@ class CoSimulation:
         # 6. objects: a model slot per track.
         slots, freed = self.slots.assign([t.id for t in tracks], azimuths, n,
                                          perceived=audio.sensed | visual_sensed)
-        if freed.any():
+        if np.logical_or.reduce(freed):
             self.model.retire(freed[None])
         observations = self._observations(tracks, slots, (audio.labels, audio.sensed),
                                           (visual, visual_sensed))
@@ -568,10 +572,11 @@ class CoSimulation:
         # would be most of the work
         gate = self.config.truth_gate
         followed = [-1] * azimuths.size
-        candidates = np.flatnonzero(sounding).tolist()
+        candidates = [k for k, on in enumerate(sounding.tolist()) if on]
         if not followed or not candidates:
             return np.array(followed, dtype=np.int64)
-        sources = truth.azimuth_world[candidates].tolist()
+        azimuth_world = truth.azimuth_world.tolist()
+        sources = [azimuth_world[k] for k in candidates]
         gap = [[abs(wrap_angle_float(track - source)) for source in sources]
                for track in azimuths.tolist()]
         # A mirror image stands in for a source only while no track is heard at the source

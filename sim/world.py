@@ -224,6 +224,7 @@ class World:
         self._changed: list[tuple[np.ndarray, float]] | None = []
         self._start = np.array([o.present[0] for o in scenario.objects])
         self._end = np.array([o.present[1] for o in scenario.objects])
+        self._spans = list(zip(self._start.tolist(), self._end.tolist()))  # for _place_bodies
 
         self.client = direct_client(egl=egl)
         self.client.setGravity(0.0, 0.0, -GRAVITY_M_S2)
@@ -599,7 +600,11 @@ class World:
         robot = self.spec.robot_position
         t = self.time_s
         before = (self.frame_index - 1) * self.frame_s  # the last frame's time_s
-        for body, here in zip(self._bodies, self.present().tolist()):
+        # present(), in plain Python: the bodies are a handful, and a frame's placing reads
+        # them one by one
+        frame = self.frame_index
+        for body, (start, end) in zip(self._bodies, self._spans):
+            here = start <= frame < end
             if not here:
                 placement = None
             elif body.placed is not None and (body.spec.motion is None
