@@ -189,7 +189,15 @@ class DynamicWeighting:
         self.frame = 0
         self._flat_runs = np.arange(B)                     # + category * B: flat (C, B) index
         self._slot_index = np.arange(J)[:, None]           # == focus: the focus's slot
-        if self.config.labelling == "window":
+        if self.config.labelling == "window" and self._one:
+            # the window of one robot in lists (see _window_labels_one): per frame of the
+            # ring, slot and modality the vote, L for none; per slot and modality the votes
+            # per label, L last
+            L = int(self._sizes.max())
+            W = self.config.window_frames
+            self._ring_one = [[[L] * M for _ in range(J)] for _ in range(W)]
+            self._votes_one = [[[0] * L + [W] for _ in range(M)] for _ in range(J)]
+        elif self.config.labelling == "window":
             L = int(self._sizes.max())
             W = self.config.window_frames
             # Ring of the last W frames' votes; L marks "no vote on that frame".
@@ -260,7 +268,9 @@ class DynamicWeighting:
         self._incongruent[:, rows] = False
         self._n[:, rows] = 0
         self._was_active[:, rows] = False
-        if self.config.labelling == "window":
+        if self.config.labelling == "window" and self._one:
+            self._forget_window_one(range(self.n_objects) if rows.size else ())
+        elif self.config.labelling == "window":
             L = self._votes.shape[0] - 1
             self._ring[..., rows] = L
             self._votes[..., rows] = 0
@@ -294,7 +304,9 @@ class DynamicWeighting:
         holding = self.focus >= 0
         lost = holding & mask[np.maximum(self.focus, 0), self._runs]
         self.focus[lost] = -1
-        if self.config.labelling == "window":
+        if self.config.labelling == "window" and self._one:
+            self._forget_window_one(np.flatnonzero(mask[:, 0]).tolist())
+        elif self.config.labelling == "window":
             L = self._votes.shape[0] - 1
             j, b = np.nonzero(mask)
             self._ring[:, j, :, b] = L
@@ -481,10 +493,9 @@ class DynamicWeighting:
 
         # Eq. (4): the category of each present object; absent objects keep theirs.
         if cfg.labelling == "window":
-            labels = labels.transpose(1, 2, 0)
-            sensed = (np.ones(labels.shape, dtype=bool) if sensed is None
-                      else sensed.astype(bool, copy=False).transpose(1, 2, 0))
-            rows = self._window_labels(labels, present, sensed)[:, :, 0].tolist()
+            sensed = ([[True] * len(sizes)] * J if sensed is None
+                      else sensed[0].astype(bool, copy=False).tolist())
+            rows = self._window_labels_one(rows, here, sensed)
         strides = self._strides
         member = self._member[:, 0].tolist()
         category = self._category[:, 0].tolist()
@@ -584,6 +595,49 @@ class DynamicWeighting:
                           incongruent=np.array([incongruent]),
                           category=np.array([[c if m else -1 for c, m in zip(category, member)]],
                                             dtype=np.int64))
+
+    def _window_labels_one(self, rows: list, here: list, sensed: list) -> list:
+        """:meth:`_window_labels` of one robot, on its window in lists: the labels ``rows``
+        and ``sensed`` per slot and modality, ``here`` per slot; the same integer votes and
+        keys, vote by vote."""
+        W = self.config.window_frames
+        L = len(self._votes_one[0][0]) - 1
+        ring = self._ring_one[self.frame % W]
+        winners = []
+        for j, (row, sensed_row, ring_row, votes_row) in enumerate(
+                zip(rows, sensed, ring, self._votes_one)):
+            present = here[j]
+            slot_winners = []
+            for m, (label, seen) in enumerate(zip(row, sensed_row)):
+                vote = label if present and seen else L
+                votes = votes_row[m]
+                votes[vote] += 1
+                votes[ring_row[m]] -= 1
+                ring_row[m] = vote
+                if present and not seen and votes[L] < W:
+                    # an expert with no input: its window starts afresh when it comes back
+                    for frame in self._ring_one:
+                        frame[j][m] = L
+                    votes[:] = [0] * L + [W]
+                if not seen:
+                    slot_winners.append(0)
+                    continue
+                # the largest key (2 votes + this frame) * L + (L - 1 - label)
+                key = max((2 * count + (other == vote)) * L + (L - 1 - other)
+                          for other, count in enumerate(votes[:L]))
+                slot_winners.append((L - 1) - key % L)
+            winners.append(slot_winners)
+        return winners
+
+    def _forget_window_one(self, slots) -> None:
+        """Empty the window of one robot's ``slots`` (the state of a new object)."""
+        L = len(self._votes_one[0][0]) - 1
+        W = self.config.window_frames
+        M = self.space.n_modalities
+        for j in slots:
+            for frame in self._ring_one:
+                frame[j] = [L] * M
+            self._votes_one[j] = [[0] * L + [W] for _ in range(M)]
 
     def _encode(self, labels: np.ndarray) -> np.ndarray:
         """Category codes of ``(J, M, B)`` labels, ``(J, B)`` int64 (Eq. 4)."""

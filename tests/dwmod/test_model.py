@@ -318,8 +318,8 @@ def test_batch_equals_runs_one_by_one(strategy, config):
 def test_one_robot_steps_as_a_batch_does(strategy, config):
     # One robot in one environment is stepped slot by slot in plain Python; in a batch of
     # two (the arrays' path) its run gives the same orders, weights, congruence,
-    # categories and state to the bit, with the experts' inputs coming and going (sensed)
-    # and slots retired on the way.
+    # categories and state to the bit, with the experts' inputs coming and going (sensed),
+    # slots retired and the environment entered anew on the way.
     rng = np.random.default_rng(11)
     J = 5
     single = DynamicWeighting(LABELS, J, 1, strategy, config, rest_azimuth=0.4)
@@ -344,6 +344,9 @@ def test_one_robot_steps_as_a_batch_does(strategy, config):
             retired = rng.random(J) < 0.4
             single.retire(retired[None])
             batch.retire(np.stack([retired, ~retired]))
+        if frame == 150:  # coming back to the one environment: its objects are new
+            single.switch_environment(0)
+            batch.switch_environment(0, runs=np.array([True, False]))
 
 
 @settings(max_examples=40, deadline=None)
