@@ -187,6 +187,11 @@ class DynamicWeighting:
         self.focus = np.full(B, -1, dtype=np.int64)
         self.motor = np.full(B, self.rest_azimuth)
         self.frame = 0
+        # the one-robot step's slot state between frames, as lists (member, category,
+        # incongruent, n, was_active, present), written into the arrays above when they are
+        # read (_sync_one); None: read it from the arrays
+        self._one_state: tuple | None = None
+        self._one_dirty = False
         self._flat_runs = np.arange(B)                     # + category * B: flat (C, B) index
         self._slot_index = np.arange(J)[:, None]           # == focus: the focus's slot
         if self.config.labelling == "window" and self._one:
@@ -219,16 +224,19 @@ class DynamicWeighting:
     @property
     def n(self) -> np.ndarray:
         """Time index of Eq. (9) per run and slot, ``(n_runs, n_objects)``."""
+        self._sync_one()
         return self._n.T
 
     @property
     def member(self) -> np.ndarray:
         """Whether each slot is an object of the current environment, ``(n_runs, n_objects)``."""
+        self._sync_one()
         return self._member.T
 
     @property
     def category(self) -> np.ndarray:
         """Category code of each slot, -1 if not in the environment, ``(n_runs, n_objects)``."""
+        self._sync_one()
         return np.where(self._member, self._category, -1).T
 
     @property
@@ -255,6 +263,8 @@ class DynamicWeighting:
             raise ValueError(
                 f"environment must be in [0, {self.n_environments}), got {environment}"
             )
+        self._sync_one()
+        self._one_state = None
         mask = np.zeros(self.n_runs, dtype=bool)
         mask[self._runs if runs is None else runs] = True
         rows = np.flatnonzero(mask)
@@ -289,6 +299,8 @@ class DynamicWeighting:
         slots : np.ndarray of bool
             ``(n_runs, n_objects)``: the slots to free.
         """
+        self._sync_one()
+        self._one_state = None
         mask = np.asarray(slots, dtype=bool).T
         if mask.shape != self._member.shape:
             raise ValueError(f"slots must have shape {(self.n_runs, self.n_objects)}, "
@@ -485,9 +497,7 @@ class DynamicWeighting:
             for label, size in zip(row, sizes):
                 if not 0 <= label < size:
                     raise self._label_range_error()
-        present = present.T.astype(bool, copy=False)           # (J, 1), as the state keeps it
-        self._present = present
-        here = present[:, 0].tolist()
+        here = [bool(p) for p in present[0].tolist()]        # (as astype(bool) reads them)
         active = [p and bool(a) for p, a in zip(here, active[0].tolist())]
         azimuth = azimuth[0].tolist()
 
@@ -497,8 +507,11 @@ class DynamicWeighting:
                       else sensed[0].astype(bool, copy=False).tolist())
             rows = self._window_labels_one(rows, here, sensed)
         strides = self._strides
-        member = self._member[:, 0].tolist()
-        category = self._category[:, 0].tolist()
+        if self._one_state is None:
+            self._one_state = (self._member[:, 0].tolist(), self._category[:, 0].tolist(),
+                               self._incongruent[:, 0].tolist(), self._n[:, 0].tolist(),
+                               self._was_active[:, 0].tolist(), self._present[:, 0].tolist())
+        member, category, was_incongruent, n, was_active, _ = self._one_state
         keep = cfg.unperceived == "keep"
         by_category = cfg.time_index == "category"
         changed = [False] * J
@@ -529,9 +542,6 @@ class DynamicWeighting:
         strict = cfg.comparison == "strict"
         others = cfg.count == "others"
         alone = cfg.alone_incongruent and cfg.count == "objects"
-        n = self._n[:, 0].tolist()
-        was_incongruent = self._incongruent[:, 0].tolist()
-        was_active = self._was_active[:, 0].tolist()
         kind = type(self.strategy)
         table, n_max = DynamicStrategy._TABLE_LIST, DynamicStrategy._N_MAX
         incongruent, weights, candidates = [], [], []
@@ -584,17 +594,22 @@ class DynamicWeighting:
         else:
             self.focus[0] = best if triggered else -1
             self.motor[0] = azimuth[best] if triggered else self.rest_azimuth
-        self._member[:, 0] = member
-        self._category[:, 0] = category
-        self._incongruent[:, 0] = incongruent
-        self._n[:, 0] = n
-        self._was_active[:, 0] = active
+        self._one_state = (member, category, incongruent, n, active, here)
+        self._one_dirty = True
         self.frame += 1
         return MotorOrder(azimuth=self.motor.copy(), focus=self.focus.copy(),
                           triggered=np.array([triggered]), weights=np.array([weights]),
                           incongruent=np.array([incongruent]),
                           category=np.array([[c if m else -1 for c, m in zip(category, member)]],
                                             dtype=np.int64))
+
+    def _sync_one(self) -> None:
+        """Write the one-robot step's slot state, kept in lists between frames, into the
+        arrays (for the properties, :meth:`retire` and :meth:`switch_environment`)."""
+        if self._one_dirty:
+            (self._member[:, 0], self._category[:, 0], self._incongruent[:, 0], self._n[:, 0],
+             self._was_active[:, 0], self._present[:, 0]) = self._one_state
+            self._one_dirty = False
 
     def _window_labels_one(self, rows: list, here: list, sensed: list) -> list:
         """:meth:`_window_labels` of one robot, on its window in lists: the labels ``rows``
