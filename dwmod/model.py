@@ -597,11 +597,12 @@ class DynamicWeighting:
         self._one_state = (member, category, incongruent, n, active, here)
         self._one_dirty = True
         self.frame += 1
-        return MotorOrder(azimuth=self.motor.copy(), focus=self.focus.copy(),
-                          triggered=np.array([triggered]), weights=np.array([weights]),
-                          incongruent=np.array([incongruent]),
-                          category=np.array([[c if m else -1 for c, m in zip(category, member)]],
-                                            dtype=np.int64))
+        # (azimuth, focus, triggered, weights, incongruent, category): a frozen dataclass
+        # takes positional arguments faster than keywords
+        return MotorOrder(self.motor.copy(), self.focus.copy(), np.array([triggered]),
+                          np.array([weights]), np.array([incongruent]),
+                          np.array([[c if m else -1 for c, m in zip(category, member)]],
+                                   dtype=np.int64))
 
     def _sync_one(self) -> None:
         """Write the one-robot step's slot state, kept in lists between frames, into the

@@ -134,4 +134,4 @@ class AudioLabelExpert:
             raise ValueError(f"rng must be a numpy.random.Generator, got {type(rng).__name__}")
         clean = self.clean_labels(source_classes, sounding)
         labels = corrupt(clean, self._error_rate, len(self.labels), rng, self.config.corrupt_empty)
-        return LabelFrame(labels=labels, clean_labels=clean, sensed=clean != 0)
+        return LabelFrame(labels, clean, clean != 0)  # (labels, clean_labels, sensed)

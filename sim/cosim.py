@@ -552,13 +552,10 @@ class CoSimulation:
         records, focus_object = self._track_records(tracks, slots, followed, audio.labels,
                                                     visual, order.weights[0], focus_track)
         yaw, _ = self.head.joint_angles()
-        return FrameRecord(frame=n, head_yaw=float(yaw),
-                           motor=float(order.azimuth[0]), focus_slot=focus_slot,
-                           focus_track=focus_track,
-                           focus_object=focus_object, triggered=bool(order.triggered[0]),
-                           tracks=records,
-                           true_azimuth=np.where(truth.present, truth.azimuth_world, np.nan),
-                           emitting=emitting)
+        # the fields in order (a frozen dataclass takes positional arguments faster)
+        return FrameRecord(n, float(yaw), float(order.azimuth[0]), focus_slot, focus_track,
+                           focus_object, bool(order.triggered[0]), records,
+                           np.where(truth.present, truth.azimuth_world, np.nan), emitting)
 
     # ------------------------------------------------------------------ stages
     def _followed_objects(self, azimuths: np.ndarray, mirrors: np.ndarray, truth,
@@ -679,8 +676,8 @@ class CoSimulation:
                 sensed[0, slot, v] = bool(seen_k) and here
             active[0, slot] = sounds
             present[0, slot] = here
-        return Observations(azimuth=azimuth, labels=labels, present=present, active=active,
-                            sensed=sensed)
+        # (azimuth, labels, present, active, sensed): positional, as for FrameRecord
+        return Observations(azimuth, labels, present, active, sensed)
 
 
 def run_streams(seed: np.random.SeedSequence) -> tuple[np.random.SeedSequence, ...]:
