@@ -62,6 +62,7 @@ References
 
 from __future__ import annotations
 
+import bisect
 import functools
 import math
 from dataclasses import dataclass, field
@@ -433,8 +434,33 @@ def _estimation_plan(cfg: LocaliserConfig, n: int, lags_bytes: bytes) -> tuple:
         model = 10.0 * np.log10((g_left**2).sum(axis=1) / (g_right**2).sum(axis=1))
         peak = int(np.argmax(model))  # monotonic on [-lateral_peak, lateral_peak]
         mirror = lateral_grid.size - 1 - peak
-        tables.append((model[mirror:peak + 1], lateral_grid[mirror:peak + 1]))
+        model, grid = model[mirror:peak + 1], lateral_grid[mirror:peak + 1]
+        if np.all(model[1:] > model[:-1]):  # strictly increasing: read in plain floats
+            model, grid = model.tolist(), grid.tolist()
+        tables.append((model, grid))
     return n_fft, band, steering, window, ild_bands, tuple(tables)
+
+
+def _interp(x: float, xp, fp) -> float:
+    """:func:`numpy.interp` of one finite value; for ``xp`` and ``fp`` given as lists (``xp``
+    strictly increasing), in plain floats: numpy's interval ``xp[j] <= x < xp[j + 1]``, its
+    ends and its formula, so its bits, without its call."""
+    if not isinstance(xp, list):
+        return float(np.interp(x, xp, fp))
+    if x > xp[-1]:
+        return fp[-1]
+    if x < xp[0]:
+        return fp[0]
+    j = bisect.bisect_right(xp, x) - 1
+    if j == len(xp) - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    value = slope * (x - xp[j]) + fp[j]
+    if math.isnan(value):  # numpy then tries from the other end
+        value = slope * (x - xp[j + 1]) + fp[j + 1]
+        if math.isnan(value) and fp[j] == fp[j + 1]:
+            value = fp[j]
+    return value
 
 
 class CueEstimator:
@@ -466,9 +492,11 @@ class CueEstimator:
         self.max_itd = bm.max_itd(cfg.itd_model, cfg.head_radius_m, cfg.speed_of_sound_m_s)
         self._lag_step = float(self.lags[1] - self.lags[0])
         self._lags = self.lags.tolist()
-        self._levels = np.full(max(1, int(round(cfg.noise_floor_s / cfg.frame_s))), np.nan)
+        # the window of frame levels, NaN for none (a ring, in a list)
+        self._levels = [math.nan] * max(1, int(round(cfg.noise_floor_s / cfg.frame_s)))
         self._level_index = 0
         self._levels_seen = 0  # finite entries of _levels
+        self._level_range: tuple[float, float] | None = None  # their extremes, if known
         self._correlation: np.ndarray | None = None
         self._yaw = math.nan          # the yaw the averaged correlation belongs to
         self._given_yaw = math.nan    # the last frame's
@@ -517,9 +545,9 @@ class CueEstimator:
                              "squares overflow)")
         n_fft, band, steering, window, ild_bands, tables = self._plan(x.shape[1])
         level = 10.0 * math.log10(power / _P_REF_PA**2) if power > 0.0 else -math.inf
-        empty = np.zeros(0)
         floor = self._noise_floor(level)
         if level < cfg.min_level_db_spl or level < floor + cfg.noise_margin_db:
+            empty = np.zeros(0)
             if cfg.noise_weighting and math.isfinite(floor) and math.isfinite(level):
                 spectra = fft.rfft(x * window, n_fft)
                 noise = np.abs(spectra[0, band] * np.conj(spectra[1, band]))
@@ -575,7 +603,7 @@ class CueEstimator:
             ild.append(10.0 * math.log10(left / right) if left > 0.0 and right > 0.0 else math.nan)
         lateral_ild = math.nan
         if itd.size == 1:
-            lateral_bands = sorted(float(np.interp(value, model, grid))
+            lateral_bands = sorted(_interp(value, model, grid)
                                    for value, (model, grid) in zip(ild, tables)
                                    if math.isfinite(value))
             if lateral_bands:
@@ -591,13 +619,24 @@ class CueEstimator:
         than twice the margin (otherwise ``-inf``: no silence heard yet); dB SPL."""
         levels, index = self._levels, self._level_index
         finite = math.isfinite(level)
-        self._levels_seen += finite - math.isfinite(levels[index])
-        levels[index] = level if finite else np.nan
-        self._level_index = (index + 1) % levels.size
+        leaving = levels[index]
+        self._levels_seen += finite - math.isfinite(leaving)
+        levels[index] = level if finite else math.nan
+        self._level_index = (index + 1) % len(levels)
         if self._levels_seen < 2:
+            self._level_range = None
             return -math.inf
-        # extremes over the finite entries (fmin and fmax skip NaN)
-        low, high = float(np.fmin.reduce(levels)), float(np.fmax.reduce(levels))
+        # extremes over the finite entries, kept from frame to frame: found anew only when
+        # one of them leaves the window (the values are the same: a minimum is exact)
+        extremes = self._level_range
+        if extremes is None or leaving in extremes:
+            finite_levels = [x for x in levels if not math.isnan(x)]
+            low, high = min(finite_levels), max(finite_levels)
+        else:
+            low, high = extremes
+            if finite:
+                low, high = min(low, level), max(high, level)
+        self._level_range = (low, high)
         return low if high - low > 2.0 * self.config.noise_margin_db else -math.inf
 
     def _peaks(self, correlation: np.ndarray,
@@ -1008,9 +1047,12 @@ class AzimuthTracker:
             if not (-half_pi <= theta <= half_pi and 0.0 < s <= 1.0):
                 self._check_measurements(lateral, strength)
         self._frame += 1
+        transition, process_noise = self._transition, self._process_noise
         for track in self._tracks:
-            for hypothesis in track.hypotheses:
-                hypothesis.predict(self._transition, self._process_noise)
+            for h in track.hypotheses:
+                # _Hypothesis.predict, without its call
+                h.azimuth, h.rate, h.p00, h.p01, h.p10, h.p11 = predicted_state(
+                    h.azimuth, h.rate, h.p00, h.p01, h.p10, h.p11, transition, process_noise)
             track.active = False
         variances = [self._lateral_variance(theta, s) for theta, s in zip(lateral, strength)]
         # candidates per measurement: front psi + theta, back psi + pi - theta
@@ -1173,7 +1215,7 @@ class AzimuthTracker:
                     v_back = (back - azimuth + pi) % two_pi - pi
                     v_front, v_back = v_front * v_front, v_back * v_back
                     # d^2 = min(v^2) / (P_00 + R), the normalised innovation of the nearer
-                    d2 = (v_front if v_front <= v_back else v_back) / (p00 + variances[m])
+                    d2 = min(v_front, v_back) / (p00 + variances[m])
                     if d2 < row[m]:
                         row[m] = d2
             cost.append(row)
@@ -1239,13 +1281,17 @@ class AzimuthTracker:
         # first, oldest first, and each is compared with the azimuths of those kept before it
         kept.sort(key=lambda track: (track.id == 0, track.born_frame))
         self._tracks, confirmed = [], []
+        merge_distance = cfg.merge_distance
         for track in kept:
             if track.id:
                 azimuth = track.hypotheses[0].azimuth
-                if any(abs(bm.wrap_angle_float(azimuth - other)) < cfg.merge_distance
-                       for other in confirmed):
-                    continue
-                confirmed.append(azimuth)
+                for other in confirmed:
+                    if abs(bm.wrap_angle_float(azimuth - other)) < merge_distance:
+                        break           # converged onto an older track: merged into it
+                else:
+                    confirmed.append(azimuth)
+                    self._tracks.append(track)
+                continue
             self._tracks.append(track)
 
     def tracks(self) -> tuple[Track, ...]:

@@ -320,6 +320,38 @@ def test_estimator_is_independent_of_the_tracker():
     assert estimator.estimate(np.zeros((2, N))).itd_s.size == 0
 
 
+def test_ild_tables_are_read_as_numpy_interpolates_them():
+    # the ILD-to-lateral tables are read in plain floats: numpy's values to the bit, inside,
+    # at and beyond the ends and on the grid's own points
+    from robot.localisation import _interp
+    tables = CueEstimator(LocaliserConfig())._plan(N)[5]
+    rng = np.random.default_rng(0)
+    for model, grid in tables:
+        assert isinstance(model, list)
+        values = [*rng.uniform(model[0] - 3.0, model[-1] + 3.0, 5000), *model[::7],
+                  model[0], model[-1], -0.0, 0.0]
+        for value in values:
+            assert _interp(value, model, grid) == float(np.interp(value, model, grid))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_noise_floor_kept_from_frame_to_frame_is_the_windows_minimum(seed):
+    # the window's extremes are kept between frames and found anew when one leaves it:
+    # the floor is the one of the extremes over the whole window, frame by frame
+    rng = np.random.default_rng(seed)
+    cfg = LocaliserConfig(noise_floor_s=0.2)                # a window of 10 frames
+    estimator = CueEstimator(cfg)
+    window = []
+    for _ in range(400):
+        level = -math.inf if rng.random() < 0.1 else float(rng.choice([20.0, 30.0, 40.0])
+                                                            + rng.normal(scale=rng.choice([0.0, 3.0])))
+        window = (window + [level])[-10:]
+        finite = [x for x in window if math.isfinite(x)]
+        expected = (-math.inf if len(finite) < 2 or max(finite) - min(finite) <= 2 * cfg.noise_margin_db
+                    else min(finite))
+        assert estimator._noise_floor(level) == expected
+
+
 def _filterpy_reference(x0, p0, F, Q):
     from filterpy.kalman import KalmanFilter
     kf = KalmanFilter(dim_x=2, dim_z=1)
