@@ -305,8 +305,10 @@ class TrackSlots:
         self.n_slots = n_slots
         self.reid_gate = reid_gate
         self.track_of_slot = np.full(n_slots, -1, dtype=np.int64)
-        self._last_seen = np.full(n_slots, -1, dtype=np.int64)
-        self._last_azimuth = np.zeros(n_slots)
+        # per slot, the frame and world azimuth its track was last seen at (lists: written
+        # every frame, read as arrays only when a track takes a slot)
+        self._last_seen = [-1] * n_slots
+        self._last_azimuth = [0.0] * n_slots
 
     def assign(self, track_ids, azimuths, frame: int,
                perceived=None) -> tuple[np.ndarray, np.ndarray]:
@@ -344,7 +346,7 @@ class TrackSlots:
             held_now = any(slot >= 0 for slot in held)
         for k in needing:
             gone = (self.track_of_slot >= 0) & ~alive
-            gap = np.abs(wrap_angle(azimuths[k] - self._last_azimuth))
+            gap = np.abs(wrap_angle(azimuths[k] - np.array(self._last_azimuth)))
             if held_now and ((gap <= self.reid_gate) & alive).any():
                 continue                                       # a second track of an object
             nearby = np.flatnonzero(gone & (gap <= self.reid_gate))
@@ -355,15 +357,16 @@ class TrackSlots:
                 slot = empty[0]                                # a new object
             else:
                 candidates = np.flatnonzero(gone) if gone.any() else np.arange(self.n_slots)
-                slot = candidates[np.argmin(self._last_seen[candidates])]
+                slot = candidates[np.argmin(np.array(self._last_seen)[candidates])]
                 freed[slot] = True                             # a new object, old retired
             self.track_of_slot[slot] = track_ids[k]
             alive[slot] = True
             slots[k] = slot
+        last_seen, last_azimuth = self._last_seen, self._last_azimuth
         for slot, azimuth in zip(slots.tolist(), np.asarray(azimuths, dtype=float).tolist()):
             if slot >= 0:
-                self._last_seen[slot] = frame
-                self._last_azimuth[slot] = azimuth
+                last_seen[slot] = frame
+                last_azimuth[slot] = azimuth
         return slots, freed
 
 
@@ -649,11 +652,13 @@ class CoSimulation:
         track of a source the head had turned to kept the focus, at full weight, for 0.6 s
         after the cues had moved to a new track of the same source.)"""
         J, M = self.config.n_slots, self.scenario.n_modalities
-        azimuth = np.zeros((1, J))
-        labels = np.zeros((1, J, M), dtype=np.int64)
-        sensed = np.zeros((1, J, M), dtype=bool)
-        present = np.zeros((1, J), dtype=bool)
-        active = np.zeros((1, J), dtype=bool)
+        # filled as lists, one array each at the end: numpy's item assignment costs more
+        # than the loop
+        azimuth = [0.0] * J
+        labels = [[0] * M for _ in range(J)]
+        sensed = [[False] * M for _ in range(J)]
+        present = [False] * J
+        active = [False] * J
         a, v = self._audio_m, self._visual_m
         hangover = self.config.activity_hangover_s
         # per track as Python objects: numpy items cost more than the loop
@@ -667,17 +672,19 @@ class CoSimulation:
             # syllables are one sound, not an onset each.
             sounds = track.silent_s <= hangover
             here = sounds or bool(seen_k)
-            azimuth[0, slot] = track.azimuth_world
-            labels[0, slot, a] = heard_label
+            azimuth[slot] = track.azimuth_world
+            labels[slot][a] = heard_label
             # no expert input for an object not perceived
-            sensed[0, slot, a] = bool(heard_k) and here
+            sensed[slot][a] = bool(heard_k) and here
             if v is not None:
-                labels[0, slot, v] = seen_label
-                sensed[0, slot, v] = bool(seen_k) and here
-            active[0, slot] = sounds
-            present[0, slot] = here
+                labels[slot][v] = seen_label
+                sensed[slot][v] = bool(seen_k) and here
+            active[slot] = sounds
+            present[slot] = here
         # (azimuth, labels, present, active, sensed): positional, as for FrameRecord
-        return Observations(azimuth, labels, present, active, sensed)
+        return Observations(np.array([azimuth], dtype=float), np.array([labels], dtype=np.int64),
+                            np.array([present], dtype=bool), np.array([active], dtype=bool),
+                            np.array([sensed], dtype=bool))
 
 
 def run_streams(seed: np.random.SeedSequence) -> tuple[np.random.SeedSequence, ...]:

@@ -222,9 +222,8 @@ class World:
         self.images_drawn = 0
         # the bounding spheres of the bodies changed since; None: too many to keep
         self._changed: list[tuple[np.ndarray, float]] | None = []
-        self._start = np.array([o.present[0] for o in scenario.objects])
-        self._end = np.array([o.present[1] for o in scenario.objects])
-        self._spans = list(zip(self._start.tolist(), self._end.tolist()))  # for _place_bodies
+        # each object's frames [start, end) in the world (see present)
+        self._spans = [(int(o.present[0]), int(o.present[1])) for o in scenario.objects]
 
         self.client = direct_client(egl=egl)
         self.client.setGravity(0.0, 0.0, -GRAVITY_M_S2)
@@ -296,7 +295,10 @@ class World:
 
     def present(self) -> np.ndarray:
         """Whether each scenario object exists at the current frame, shape ``(n,)``."""
-        return (self._start <= self.frame_index) & (self.frame_index < self._end)
+        # one array from the spans (a handful of objects): fewer numpy calls than comparing
+        # arrays of the starts and ends
+        frame = self.frame_index
+        return np.array([start <= frame < end for start, end in self._spans], dtype=bool)
 
     def labels(self) -> dict[int, dict[str, str]]:
         """The true label of every object in every modality at the current frame
