@@ -476,6 +476,8 @@ class CoSimulation:
                 self.head.camera)
         self._visual_rng = np.random.default_rng(visual_seed)
         self._visual_of_track: dict[int, int] = {}
+        # the last frame's track ids and _visual_labels' arrays for them (read, not written)
+        self._visual_arrays: tuple | None = None
         self.slots = TrackSlots(config.n_slots, config.reid_gate)
         label_counts = [len(m.labels) for m in scenario.modalities]
         self.model = DynamicWeighting(label_counts, config.n_slots, 1, config.strategy,
@@ -637,9 +639,16 @@ class CoSimulation:
                                              self._visual_rng, origin=frames.head_position)
             self._visual_of_track = {t.id: (v, seen) for t, v, seen in
                                      zip(tracks, frame.labels.tolist(), frame.sensed.tolist())}
+            self._visual_arrays = None
+        # between images, the same tracks have the same labels: the last frame's arrays
+        ids = tuple(t.id for t in tracks)
+        if self._visual_arrays is not None and self._visual_arrays[0] == ids:
+            return self._visual_arrays[1:]
         seen = [self._visual_of_track.get(t.id, (0, False)) for t in tracks]
-        return (np.array([v for v, _ in seen], dtype=np.int64),
-                np.array([s for _, s in seen], dtype=bool))
+        labels = (np.array([v for v, _ in seen], dtype=np.int64),
+                  np.array([s for _, s in seen], dtype=bool))
+        self._visual_arrays = (ids, *labels)
+        return labels
 
     def _observations(self, tracks, slots, audio, visual) -> Observations:
         """DWmod's input: per slot, the track's azimuth, labels and whether each expert had
