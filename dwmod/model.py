@@ -638,10 +638,11 @@ class DynamicWeighting:
                 if not seen:
                     slot_winners.append(0)
                     continue
-                # the largest key (2 votes + this frame) * L + (L - 1 - label)
-                key = max((2 * count + (other == vote)) * L + (L - 1 - other)
-                          for other, count in enumerate(votes[:L]))
-                slot_winners.append((L - 1) - key % L)
+                # the largest key (2 votes + this frame) * L + (L - 1 - label): the most
+                # votes, ties to this frame's label (its +1), then to the lowest label
+                most = max(votes[:L])
+                slot_winners.append(vote if vote < L and votes[vote] == most
+                                    else votes.index(most, 0, L))
             winners.append(slot_winners)
         return winners
 
