@@ -661,13 +661,11 @@ class CoSimulation:
         track of a source the head had turned to kept the focus, at full weight, for 0.6 s
         after the cues had moved to a new track of the same source.)"""
         J, M = self.config.n_slots, self.scenario.n_modalities
-        # filled as lists, one array each at the end: numpy's item assignment costs more
-        # than the loop
-        azimuth = [0.0] * J
-        labels = [[0] * M for _ in range(J)]
-        sensed = [[False] * M for _ in range(J)]
-        present = [False] * J
-        active = [False] * J
+        azimuth = np.zeros((1, J))
+        labels = np.zeros((1, J, M), dtype=np.int64)
+        sensed = np.zeros((1, J, M), dtype=bool)
+        present = np.zeros((1, J), dtype=bool)
+        active = np.zeros((1, J), dtype=bool)
         a, v = self._audio_m, self._visual_m
         hangover = self.config.activity_hangover_s
         # per track as Python objects: numpy items cost more than the loop
@@ -681,19 +679,17 @@ class CoSimulation:
             # syllables are one sound, not an onset each.
             sounds = track.silent_s <= hangover
             here = sounds or bool(seen_k)
-            azimuth[slot] = track.azimuth_world
-            labels[slot][a] = heard_label
+            azimuth[0, slot] = track.azimuth_world
+            labels[0, slot, a] = heard_label
             # no expert input for an object not perceived
-            sensed[slot][a] = bool(heard_k) and here
+            sensed[0, slot, a] = bool(heard_k) and here
             if v is not None:
-                labels[slot][v] = seen_label
-                sensed[slot][v] = bool(seen_k) and here
-            active[slot] = sounds
-            present[slot] = here
+                labels[0, slot, v] = seen_label
+                sensed[0, slot, v] = bool(seen_k) and here
+            active[0, slot] = sounds
+            present[0, slot] = here
         # (azimuth, labels, present, active, sensed): positional, as for FrameRecord
-        return Observations(np.array([azimuth], dtype=float), np.array([labels], dtype=np.int64),
-                            np.array([present], dtype=bool), np.array([active], dtype=bool),
-                            np.array([sensed], dtype=bool))
+        return Observations(azimuth, labels, present, active, sensed)
 
 
 def run_streams(seed: np.random.SeedSequence) -> tuple[np.random.SeedSequence, ...]:
