@@ -1,7 +1,7 @@
 """The Dynamic Weighting model (DWmod), batched over independent runs.
 
 One :class:`DynamicWeighting` holds ``n_runs`` independent robots, each with up to
-``n_objects`` object slots; a single robot is a batch of one (the same code path). Each
+``n_objects`` object slots; a single robot is a batch of one (the same steps). Each
 call to :meth:`DynamicWeighting.step` is one frame of Algorithm 1:
 
 1. each present object's category from its labels (Eq. 4);
@@ -11,7 +11,9 @@ call to :meth:`DynamicWeighting.step` is one frame of Algorithm 1:
 5. the object of maximal weight, and the motor order θ_m[n] (Eq. 10).
 
 Everything is numpy over arrays shaped ``(n_runs, n_objects)``; nothing here knows about
-the simulator or the robot.
+the simulator or the robot. One robot in one environment (the closed loop's model) takes
+the same steps in plain Python over its few slots (:meth:`DynamicWeighting._step_one`),
+where numpy's cost per call would be most of the work.
 
 References
 ----------
@@ -21,13 +23,21 @@ of Multimodal Feedback Loops: the Dynamic Weighting Model", §III-B and Algorith
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from dwmod.categories import CategorySpace
 from dwmod.config import ModelConfig
-from dwmod.weights import Strategy, StrategyInputs, make_strategy
+from dwmod.weights import (
+    BinaryStrategy,
+    DynamicStrategy,
+    ReflexStrategy,
+    Strategy,
+    StrategyInputs,
+    make_strategy,
+)
 
 #: The selection rank of a slot that does not contend for the focus (see step).
 _BELOW_ANY_RANK = np.iinfo(np.int64).min
@@ -145,6 +155,16 @@ class DynamicWeighting:
         self.rest_azimuth = float(rest_azimuth)
         self._runs = np.arange(self.n_runs)
         self._sizes = np.asarray(self.space.label_counts)                 # (M,)
+        # one robot, one environment, counts of objects, a strategy of the registry: the
+        # plain-Python step (the options it does not take, observation counts, accumulated
+        # category sets and pooling, need the environments' tables; another strategy, the
+        # arrays it is given; they go through the arrays)
+        cfg = self.config
+        self._one = (self.n_runs == 1 and self.n_environments == 1
+                     and cfg.count != "observations" and cfg.category_set == "present"
+                     and not cfg.pool_similar
+                     and type(strategy) in (DynamicStrategy, BinaryStrategy, ReflexStrategy))
+        self._strides = self.space.strides.tolist()
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -167,9 +187,22 @@ class DynamicWeighting:
         self.focus = np.full(B, -1, dtype=np.int64)
         self.motor = np.full(B, self.rest_azimuth)
         self.frame = 0
+        # the one-robot step's slot state between frames, as lists (member, category,
+        # incongruent, n, was_active, present), written into the arrays above when they are
+        # read (_sync_one); None: read it from the arrays
+        self._one_state: tuple | None = None
+        self._one_dirty = False
         self._flat_runs = np.arange(B)                     # + category * B: flat (C, B) index
         self._slot_index = np.arange(J)[:, None]           # == focus: the focus's slot
-        if self.config.labelling == "window":
+        if self.config.labelling == "window" and self._one:
+            # the window of one robot in lists (see _window_labels_one): per frame of the
+            # ring, slot and modality the vote, L for none; per slot and modality the votes
+            # per label, L last
+            L = int(self._sizes.max())
+            W = self.config.window_frames
+            self._ring_one = [[[L] * M for _ in range(J)] for _ in range(W)]
+            self._votes_one = [[[0] * L + [W] for _ in range(M)] for _ in range(J)]
+        elif self.config.labelling == "window":
             L = int(self._sizes.max())
             W = self.config.window_frames
             # Ring of the last W frames' votes; L marks "no vote on that frame".
@@ -191,16 +224,19 @@ class DynamicWeighting:
     @property
     def n(self) -> np.ndarray:
         """Time index of Eq. (9) per run and slot, ``(n_runs, n_objects)``."""
+        self._sync_one()
         return self._n.T
 
     @property
     def member(self) -> np.ndarray:
         """Whether each slot is an object of the current environment, ``(n_runs, n_objects)``."""
+        self._sync_one()
         return self._member.T
 
     @property
     def category(self) -> np.ndarray:
         """Category code of each slot, -1 if not in the environment, ``(n_runs, n_objects)``."""
+        self._sync_one()
         return np.where(self._member, self._category, -1).T
 
     @property
@@ -227,6 +263,8 @@ class DynamicWeighting:
             raise ValueError(
                 f"environment must be in [0, {self.n_environments}), got {environment}"
             )
+        self._sync_one()
+        self._one_state = None
         mask = np.zeros(self.n_runs, dtype=bool)
         mask[self._runs if runs is None else runs] = True
         rows = np.flatnonzero(mask)
@@ -240,7 +278,9 @@ class DynamicWeighting:
         self._incongruent[:, rows] = False
         self._n[:, rows] = 0
         self._was_active[:, rows] = False
-        if self.config.labelling == "window":
+        if self.config.labelling == "window" and self._one:
+            self._forget_window_one(range(self.n_objects) if rows.size else ())
+        elif self.config.labelling == "window":
             L = self._votes.shape[0] - 1
             self._ring[..., rows] = L
             self._votes[..., rows] = 0
@@ -259,6 +299,8 @@ class DynamicWeighting:
         slots : np.ndarray of bool
             ``(n_runs, n_objects)``: the slots to free.
         """
+        self._sync_one()
+        self._one_state = None
         mask = np.asarray(slots, dtype=bool).T
         if mask.shape != self._member.shape:
             raise ValueError(f"slots must have shape {(self.n_runs, self.n_objects)}, "
@@ -274,7 +316,9 @@ class DynamicWeighting:
         holding = self.focus >= 0
         lost = holding & mask[np.maximum(self.focus, 0), self._runs]
         self.focus[lost] = -1
-        if self.config.labelling == "window":
+        if self.config.labelling == "window" and self._one:
+            self._forget_window_one(np.flatnonzero(mask[:, 0]).tolist())
+        elif self.config.labelling == "window":
             L = self._votes.shape[0] - 1
             j, b = np.nonzero(mask)
             self._ring[:, j, :, b] = L
@@ -284,6 +328,8 @@ class DynamicWeighting:
     # ------------------------------------------------------------------ one frame
     def step(self, obs: Observations) -> MotorOrder:
         """Advance every run by one frame (Algorithm 1) and return the motor order."""
+        if self._one:
+            return self._step_one(obs)
         cfg = self.config
         labels, sensed, present, active, azimuth = self._inputs(obs)
         self._present = present
@@ -396,6 +442,19 @@ class DynamicWeighting:
     def _inputs(self, obs: Observations):
         """Validated inputs, objects first: labels ``(J, M, B)``, the rest ``(J, B)``;
         sensed as given, batch-first (``None`` if not given)."""
+        labels, present, active, azimuth, sensed = self._checked_shapes(obs)
+        # checked batch-first: the caller's array, often contiguous, modalities last
+        if np.minimum.reduce(labels, axis=None) < 0 \
+                or np.logical_or.reduce(labels >= self._sizes, axis=None):
+            raise self._label_range_error()
+        labels = labels.transpose(1, 2, 0)
+        present = present.T.astype(bool, copy=False)
+        active = present & active.T.astype(bool, copy=False)
+        return labels, sensed, present, active, azimuth.T.astype(float, copy=False)
+
+    def _checked_shapes(self, obs: Observations):
+        """The observations' arrays, batch-first as given, with their shapes and the labels'
+        type checked: labels, present, active, azimuth, and sensed (``None`` if not given)."""
         B, J, M = self.n_runs, self.n_objects, self.space.n_modalities
         labels = np.asarray(obs.labels)
         if labels.shape != (B, J, M):
@@ -405,7 +464,7 @@ class DynamicWeighting:
             value = np.asarray(getattr(obs, name))
             if value.shape != (B, J):
                 raise ValueError(f"{name} must have shape {(B, J)}, got {value.shape}")
-            arrays.append(value.T)
+            arrays.append(value)
         # np.issubdtype(labels.dtype, np.integer), without its overhead
         integer_labels = issubclass(labels.dtype.type, np.integer)
         if not integer_labels:
@@ -413,16 +472,189 @@ class DynamicWeighting:
         sensed = None if obs.sensed is None else np.asarray(obs.sensed)
         if sensed is not None and sensed.shape != (B, J, M):
             raise ValueError(f"sensed must have shape {(B, J, M)}, got {sensed.shape}")
-        # checked batch-first: the caller's array, often contiguous, modalities last
-        if np.minimum.reduce(labels, axis=None) < 0 \
-                or np.logical_or.reduce(labels >= self._sizes, axis=None):
-            raise ValueError(
-                f"labels must be in [0, label_counts) = {self.space.label_counts} per modality"
-            )
-        labels = labels.transpose(1, 2, 0)
-        present = arrays[0].astype(bool, copy=False)
-        active = present & arrays[1].astype(bool, copy=False)
-        return labels, sensed, present, active, arrays[2].astype(float, copy=False)
+        return labels, arrays[0], arrays[1], arrays[2], sensed
+
+    def _label_range_error(self) -> ValueError:
+        return ValueError(
+            f"labels must be in [0, label_counts) = {self.space.label_counts} per modality"
+        )
+
+    def _step_one(self, obs: Observations) -> MotorOrder:
+        """:meth:`step` of one robot in one environment, slot by slot in plain Python.
+
+        The batched step's operations on each slot's values, in its order: the counts,
+        ranks and time indices are integers, and the weights are the strategy's table
+        values, so the motor order has the same bits. The state stays in the arrays (read
+        once and written back once a frame), for :meth:`retire`, the properties and the
+        window of votes, which :meth:`_window_labels` keeps as ever.
+        """
+        cfg = self.config
+        J = self.n_objects
+        labels, present, active, azimuth, sensed = self._checked_shapes(obs)
+        rows = labels[0].tolist()
+        sizes = self.space.label_counts
+        for row in rows:
+            for label, size in zip(row, sizes):
+                if not 0 <= label < size:
+                    raise self._label_range_error()
+        here = [bool(p) for p in present[0].tolist()]        # (as astype(bool) reads them)
+        active = [p and bool(a) for p, a in zip(here, active[0].tolist())]
+        azimuth = azimuth[0].tolist()
+
+        # Eq. (4): the category of each present object; absent objects keep theirs.
+        if cfg.labelling == "window":
+            sensed = ([[True] * len(sizes)] * J if sensed is None
+                      else sensed[0].astype(bool, copy=False).tolist())
+            rows = self._window_labels_one(rows, here, sensed)
+        strides = self._strides
+        if self._one_state is None:
+            self._one_state = (self._member[:, 0].tolist(), self._category[:, 0].tolist(),
+                               self._incongruent[:, 0].tolist(), self._n[:, 0].tolist(),
+                               self._was_active[:, 0].tolist(), self._present[:, 0].tolist())
+        member, category, was_incongruent, n, was_active, _ = self._one_state
+        keep = cfg.unperceived == "keep"
+        by_category = cfg.time_index == "category"
+        changed = [False] * J
+        for j, row in enumerate(rows):
+            observed = row[0]
+            for label, stride in zip(row[1:], strides[1:]):
+                observed += label * stride
+            present_perceived = here[j] and observed != 0   # at least one expert gave a label
+            if present_perceived:
+                member[j] = True
+            if present_perceived if keep else here[j] and member[j]:
+                changed[j] = observed != category[j]
+                category[j] = observed
+
+        # Eq. (5): |c| and N_i over the current environment.
+        counted = ([m and p for m, p in zip(member, here)] if cfg.members == "present"
+                   else member)
+        counts = [0] * self.space.n_categories
+        for c, counts_it in zip(category, counted):
+            if counts_it:
+                counts[c] += 1
+        if self._has_memory:
+            counts = [a + b for a, b in zip(counts, self._memory[0, :, 0].tolist())]
+        total = sum(counts)
+        n_categories = sum(count > 0 for count in counts)
+
+        # Eq. (7)-(8): |c| |C| < N; Eq. (9)'s time index; the strategy's weight.
+        strict = cfg.comparison == "strict"
+        others = cfg.count == "others"
+        alone = cfg.alone_incongruent and cfg.count == "objects"
+        kind = type(self.strategy)
+        table, n_max = DynamicStrategy._TABLE_LIST, DynamicStrategy._N_MAX
+        incongruent, weights, candidates = [], [], []
+        for j in range(J):
+            size, slot_total = counts[max(category[j], 0)], total
+            if others:
+                # the object against the others: |c| - 1 of the N - 1 other objects
+                size -= counted[j]
+                slot_total -= counted[j]
+            lhs = size * n_categories
+            congruence = lhs < slot_total if strict else lhs <= slot_total
+            if others:
+                congruence = congruence or slot_total == 0
+            elif alone:
+                congruence = congruence or slot_total == 1
+            congruence = congruence and member[j]
+            incongruent.append(congruence)
+            restart = congruence != was_incongruent[j] or (by_category and changed[j])
+            n[j] = (1 if restart else n[j] + 1) if member[j] else 0
+            onset = active[j] and not was_active[j]
+            eligible = member[j] or onset
+            if kind is DynamicStrategy:
+                weight = table[min(n[j], n_max)]
+                weight = weight if congruence else -weight
+            elif kind is BinaryStrategy:
+                weight = 1.0 if congruence else -1.0
+            else:  # ReflexStrategy
+                weight = 1.0 if onset else -1.0
+            weight = weight if eligible else -1.0
+            weights.append(weight)
+            candidates.append(weight if here[j] and eligible else -math.inf)
+
+        # Algorithm 1: the object of maximal weight; Eq. (10): turn if w > threshold.
+        best_weight = max(candidates)
+        triggered = best_weight > cfg.threshold
+        if cfg.selection == "newest":
+            floor = cfg.threshold
+            contenders = [c > floor for c in candidates]
+        else:
+            floor = best_weight - cfg.tie_tolerance if cfg.tie_tolerance else best_weight
+            contenders = [c >= floor for c in candidates]
+        # the contender whose state began last, ties to the focus, then to the lowest slot
+        focus = int(self.focus[0])
+        rank = [(-2 * n_j if contender else _BELOW_ANY_RANK) + (j == focus)
+                for j, (n_j, contender) in enumerate(zip(n, contenders))]
+        best = rank.index(max(rank))
+        if cfg.idle == "hold":
+            if triggered:
+                self.focus[0], self.motor[0] = best, azimuth[best]
+        else:
+            self.focus[0] = best if triggered else -1
+            self.motor[0] = azimuth[best] if triggered else self.rest_azimuth
+        self._one_state = (member, category, incongruent, n, active, here)
+        self._one_dirty = True
+        self.frame += 1
+        # (azimuth, focus, triggered, weights, incongruent, category): a frozen dataclass
+        # takes positional arguments faster than keywords
+        return MotorOrder(self.motor.copy(), self.focus.copy(), np.array([triggered]),
+                          np.array([weights]), np.array([incongruent]),
+                          np.array([[c if m else -1 for c, m in zip(category, member)]],
+                                   dtype=np.int64))
+
+    def _sync_one(self) -> None:
+        """Write the one-robot step's slot state, kept in lists between frames, into the
+        arrays (for the properties, :meth:`retire` and :meth:`switch_environment`)."""
+        if self._one_dirty:
+            (self._member[:, 0], self._category[:, 0], self._incongruent[:, 0], self._n[:, 0],
+             self._was_active[:, 0], self._present[:, 0]) = self._one_state
+            self._one_dirty = False
+
+    def _window_labels_one(self, rows: list, here: list, sensed: list) -> list:
+        """:meth:`_window_labels` of one robot, on its window in lists: the labels ``rows``
+        and ``sensed`` per slot and modality, ``here`` per slot; the same integer votes and
+        keys, vote by vote."""
+        W = self.config.window_frames
+        L = len(self._votes_one[0][0]) - 1
+        ring = self._ring_one[self.frame % W]
+        winners = []
+        for j, (row, sensed_row, ring_row, votes_row) in enumerate(
+                zip(rows, sensed, ring, self._votes_one)):
+            present = here[j]
+            slot_winners = []
+            for m, (label, seen) in enumerate(zip(row, sensed_row)):
+                vote = label if present and seen else L
+                votes = votes_row[m]
+                votes[vote] += 1
+                votes[ring_row[m]] -= 1
+                ring_row[m] = vote
+                if present and not seen and votes[L] < W:
+                    # an expert with no input: its window starts afresh when it comes back
+                    for frame in self._ring_one:
+                        frame[j][m] = L
+                    votes[:] = [0] * L + [W]
+                if not seen:
+                    slot_winners.append(0)
+                    continue
+                # the largest key (2 votes + this frame) * L + (L - 1 - label): the most
+                # votes, ties to this frame's label (its +1), then to the lowest label
+                most = max(votes[:L])
+                slot_winners.append(vote if vote < L and votes[vote] == most
+                                    else votes.index(most, 0, L))
+            winners.append(slot_winners)
+        return winners
+
+    def _forget_window_one(self, slots) -> None:
+        """Empty the window of one robot's ``slots`` (the state of a new object)."""
+        L = len(self._votes_one[0][0]) - 1
+        W = self.config.window_frames
+        M = self.space.n_modalities
+        for j in slots:
+            for frame in self._ring_one:
+                frame[j] = [L] * M
+            self._votes_one[j] = [[0] * L + [W] for _ in range(M)]
 
     def _encode(self, labels: np.ndarray) -> np.ndarray:
         """Category codes of ``(J, M, B)`` labels, ``(J, B)`` int64 (Eq. 4)."""

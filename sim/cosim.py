@@ -305,8 +305,10 @@ class TrackSlots:
         self.n_slots = n_slots
         self.reid_gate = reid_gate
         self.track_of_slot = np.full(n_slots, -1, dtype=np.int64)
-        self._last_seen = np.full(n_slots, -1, dtype=np.int64)
-        self._last_azimuth = np.zeros(n_slots)
+        # per slot, the frame and world azimuth its track was last seen at (lists: written
+        # every frame, read as arrays only when a track takes a slot)
+        self._last_seen = [-1] * n_slots
+        self._last_azimuth = [0.0] * n_slots
 
     def assign(self, track_ids, azimuths, frame: int,
                perceived=None) -> tuple[np.ndarray, np.ndarray]:
@@ -336,12 +338,15 @@ class TrackSlots:
         track_ids = [int(track) for track in track_ids]
         held = [slot_of.get(track, -1) for track in track_ids]
         slots = np.array(held, dtype=np.int64)
-        live = set(track_ids)
-        alive = np.array([track in live for track in holders], dtype=bool)
-        held_now = any(slot >= 0 for slot in held)
-        for k in [k for k, (slot, seen) in enumerate(zip(held, perceived)) if slot < 0 and seen]:
+        # the tracks that take a slot now (rare): the live slots only for them
+        needing = [k for k, (slot, seen) in enumerate(zip(held, perceived)) if slot < 0 and seen]
+        if needing:
+            live = set(track_ids)
+            alive = np.array([track in live for track in holders], dtype=bool)
+            held_now = any(slot >= 0 for slot in held)
+        for k in needing:
             gone = (self.track_of_slot >= 0) & ~alive
-            gap = np.abs(wrap_angle(azimuths[k] - self._last_azimuth))
+            gap = np.abs(wrap_angle(azimuths[k] - np.array(self._last_azimuth)))
             if held_now and ((gap <= self.reid_gate) & alive).any():
                 continue                                       # a second track of an object
             nearby = np.flatnonzero(gone & (gap <= self.reid_gate))
@@ -352,15 +357,16 @@ class TrackSlots:
                 slot = empty[0]                                # a new object
             else:
                 candidates = np.flatnonzero(gone) if gone.any() else np.arange(self.n_slots)
-                slot = candidates[np.argmin(self._last_seen[candidates])]
+                slot = candidates[np.argmin(np.array(self._last_seen)[candidates])]
                 freed[slot] = True                             # a new object, old retired
             self.track_of_slot[slot] = track_ids[k]
             alive[slot] = True
             slots[k] = slot
+        last_seen, last_azimuth = self._last_seen, self._last_azimuth
         for slot, azimuth in zip(slots.tolist(), np.asarray(azimuths, dtype=float).tolist()):
             if slot >= 0:
-                self._last_seen[slot] = frame
-                self._last_azimuth[slot] = azimuth
+                last_seen[slot] = frame
+                last_azimuth[slot] = azimuth
         return slots, freed
 
 
@@ -470,6 +476,8 @@ class CoSimulation:
                 self.head.camera)
         self._visual_rng = np.random.default_rng(visual_seed)
         self._visual_of_track: dict[int, int] = {}
+        # the last frame's track ids and _visual_labels' arrays for them (read, not written)
+        self._visual_arrays: tuple | None = None
         self.slots = TrackSlots(config.n_slots, config.reid_gate)
         label_counts = [len(m.labels) for m in scenario.modalities]
         self.model = DynamicWeighting(label_counts, config.n_slots, 1, config.strategy,
@@ -514,7 +522,8 @@ class CoSimulation:
         yaw = head_yaw_from_rotation(rotation)
         previous = yaw if self._last_yaw is None else self._last_yaw
         self._last_yaw = yaw
-        emitting = sounding & signals.any(axis=1)
+        # (np.logical_or.reduce: ndarray.any without its Python wrapper)
+        emitting = sounding & np.logical_or.reduce(signals, axis=1)
         if self.oracle is not None:
             tracks = self.oracle.process(truth, emitting)
         else:
@@ -530,7 +539,7 @@ class CoSimulation:
         # 6. objects: a model slot per track.
         slots, freed = self.slots.assign([t.id for t in tracks], azimuths, n,
                                          perceived=audio.sensed | visual_sensed)
-        if freed.any():
+        if np.logical_or.reduce(freed):
             self.model.retire(freed[None])
         observations = self._observations(tracks, slots, (audio.labels, audio.sensed),
                                           (visual, visual_sensed))
@@ -548,13 +557,10 @@ class CoSimulation:
         records, focus_object = self._track_records(tracks, slots, followed, audio.labels,
                                                     visual, order.weights[0], focus_track)
         yaw, _ = self.head.joint_angles()
-        return FrameRecord(frame=n, head_yaw=float(yaw),
-                           motor=float(order.azimuth[0]), focus_slot=focus_slot,
-                           focus_track=focus_track,
-                           focus_object=focus_object, triggered=bool(order.triggered[0]),
-                           tracks=records,
-                           true_azimuth=np.where(truth.present, truth.azimuth_world, np.nan),
-                           emitting=emitting)
+        # the fields in order (a frozen dataclass takes positional arguments faster)
+        return FrameRecord(n, float(yaw), float(order.azimuth[0]), focus_slot, focus_track,
+                           focus_object, bool(order.triggered[0]), records,
+                           np.where(truth.present, truth.azimuth_world, np.nan), emitting)
 
     # ------------------------------------------------------------------ stages
     def _followed_objects(self, azimuths: np.ndarray, mirrors: np.ndarray, truth,
@@ -568,10 +574,11 @@ class CoSimulation:
         # would be most of the work
         gate = self.config.truth_gate
         followed = [-1] * azimuths.size
-        candidates = np.flatnonzero(sounding).tolist()
+        candidates = [k for k, on in enumerate(sounding.tolist()) if on]
         if not followed or not candidates:
             return np.array(followed, dtype=np.int64)
-        sources = truth.azimuth_world[candidates].tolist()
+        azimuth_world = truth.azimuth_world.tolist()
+        sources = [azimuth_world[k] for k in candidates]
         gap = [[abs(wrap_angle_float(track - source)) for source in sources]
                for track in azimuths.tolist()]
         # A mirror image stands in for a source only while no track is heard at the source
@@ -632,9 +639,16 @@ class CoSimulation:
                                              self._visual_rng, origin=frames.head_position)
             self._visual_of_track = {t.id: (v, seen) for t, v, seen in
                                      zip(tracks, frame.labels.tolist(), frame.sensed.tolist())}
+            self._visual_arrays = None
+        # between images, the same tracks have the same labels: the last frame's arrays
+        ids = tuple(t.id for t in tracks)
+        if self._visual_arrays is not None and self._visual_arrays[0] == ids:
+            return self._visual_arrays[1:]
         seen = [self._visual_of_track.get(t.id, (0, False)) for t in tracks]
-        return (np.array([v for v, _ in seen], dtype=np.int64),
-                np.array([s for _, s in seen], dtype=bool))
+        labels = (np.array([v for v, _ in seen], dtype=np.int64),
+                  np.array([s for _, s in seen], dtype=bool))
+        self._visual_arrays = (ids, *labels)
+        return labels
 
     def _observations(self, tracks, slots, audio, visual) -> Observations:
         """DWmod's input: per slot, the track's azimuth, labels and whether each expert had
@@ -674,8 +688,8 @@ class CoSimulation:
                 sensed[0, slot, v] = bool(seen_k) and here
             active[0, slot] = sounds
             present[0, slot] = here
-        return Observations(azimuth=azimuth, labels=labels, present=present, active=active,
-                            sensed=sensed)
+        # (azimuth, labels, present, active, sensed): positional, as for FrameRecord
+        return Observations(azimuth, labels, present, active, sensed)
 
 
 def run_streams(seed: np.random.SeedSequence) -> tuple[np.random.SeedSequence, ...]:

@@ -320,6 +320,38 @@ def test_estimator_is_independent_of_the_tracker():
     assert estimator.estimate(np.zeros((2, N))).itd_s.size == 0
 
 
+def test_ild_tables_are_read_as_numpy_interpolates_them():
+    # the ILD-to-lateral tables are read in plain floats: numpy's values to the bit, inside,
+    # at and beyond the ends and on the grid's own points
+    from robot.localisation import _interp
+    tables = CueEstimator(LocaliserConfig())._plan(N)[5]
+    rng = np.random.default_rng(0)
+    for model, grid in tables:
+        assert isinstance(model, list)
+        values = [*rng.uniform(model[0] - 3.0, model[-1] + 3.0, 5000), *model[::7],
+                  model[0], model[-1], -0.0, 0.0]
+        for value in values:
+            assert _interp(value, model, grid) == float(np.interp(value, model, grid))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_noise_floor_kept_from_frame_to_frame_is_the_windows_minimum(seed):
+    # the window's extremes are kept between frames and found anew when one leaves it:
+    # the floor is the one of the extremes over the whole window, frame by frame
+    rng = np.random.default_rng(seed)
+    cfg = LocaliserConfig(noise_floor_s=0.2)                # a window of 10 frames
+    estimator = CueEstimator(cfg)
+    window = []
+    for _ in range(400):
+        level = -math.inf if rng.random() < 0.1 else float(rng.choice([20.0, 30.0, 40.0])
+                                                            + rng.normal(scale=rng.choice([0.0, 3.0])))
+        window = (window + [level])[-10:]
+        finite = [x for x in window if math.isfinite(x)]
+        expected = (-math.inf if len(finite) < 2 or max(finite) - min(finite) <= 2 * cfg.noise_margin_db
+                    else min(finite))
+        assert estimator._noise_floor(level) == expected
+
+
 def _filterpy_reference(x0, p0, F, Q):
     from filterpy.kalman import KalmanFilter
     kf = KalmanFilter(dim_x=2, dim_z=1)
@@ -352,6 +384,38 @@ def test_closed_form_kalman_steps_match_filterpy(seed):
                 kalman_update_first_state(fast, z, r)
                 assert np.allclose(fast.x, reference.x, rtol=0, atol=1e-12)
                 assert np.allclose(fast.P, reference.P, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_tracker_hypotheses_in_plain_floats_step_as_the_filters_on_arrays(seed):
+    """A track hypothesis holds its filter in plain floats: its predict and (weighted)
+    update give the bits of kalman_predict and kalman_update_first_state on filterpy's
+    arrays, and stay with filterpy's own steps."""
+    rng = np.random.default_rng(seed)
+    tracker = AzimuthTracker(TrackerConfig())
+    azimuth, variance = rng.uniform(-np.pi, np.pi), rng.uniform(1e-4, 0.1)
+    hypothesis = tracker._new_hypothesis(azimuth, variance)
+    p0 = np.diag([variance, tracker._rate_variance])
+    arrays = _filterpy_reference([azimuth, 0.0], p0, tracker._F, tracker._Q)
+    reference = _filterpy_reference([azimuth, 0.0], p0, tracker._F, tracker._Q)
+    for _ in range(200):
+        hypothesis.predict(tracker._transition, tracker._process_noise)
+        kalman_predict(arrays, tracker._transition, tracker._process_noise)
+        reference.predict()
+        if rng.random() < 0.7:
+            z, r = hypothesis.azimuth + rng.normal(scale=0.1), rng.uniform(1e-5, 1e-1)
+            weight = 1.0 if rng.random() < 0.5 else rng.uniform(0.0, 1.0)
+            hypothesis.update(z, r, weight)
+            kalman_update_first_state(arrays, z, r, weight)
+            if weight == 1.0:
+                reference.update(np.array([[z]]), R=np.array([[r]]))
+            else:
+                reference.x[:], reference.P[:] = arrays.x, arrays.P
+        state = [hypothesis.azimuth, hypothesis.rate,
+                 hypothesis.p00, hypothesis.p01, hypothesis.p10, hypothesis.p11]
+        assert state == arrays.x.ravel().tolist() + arrays.P.ravel().tolist()
+        assert np.allclose(arrays.x, reference.x, rtol=0, atol=1e-12)
+        assert np.allclose(arrays.P, reference.P, rtol=0, atol=1e-12)
 
 
 @pytest.mark.parametrize("weight", [0.0, 0.3, 0.9])
