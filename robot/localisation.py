@@ -1050,9 +1050,7 @@ class AzimuthTracker:
         transition, process_noise = self._transition, self._process_noise
         for track in self._tracks:
             for h in track.hypotheses:
-                # _Hypothesis.predict, without its call
-                h.azimuth, h.rate, h.p00, h.p01, h.p10, h.p11 = predicted_state(
-                    h.azimuth, h.rate, h.p00, h.p01, h.p10, h.p11, transition, process_noise)
+                h.predict(transition, process_noise)
             track.active = False
         variances = [self._lateral_variance(theta, s) for theta, s in zip(lateral, strength)]
         # candidates per measurement: front psi + theta, back psi + pi - theta
