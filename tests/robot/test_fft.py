@@ -31,3 +31,20 @@ def test_other_inputs_go_to_scipy_fft():
     assert fft.rfft(y, 8).dtype == scipy.fft.rfft(y, 8, axis=-1).dtype
     spectrum = scipy.fft.rfft(x.astype(float), 8, axis=-1)
     assert fft.irfft(spectrum, 12).tobytes() == scipy.fft.irfft(spectrum, 12, axis=-1).tobytes()
+
+
+def test_the_private_routine_is_used_only_when_it_checks_out(monkeypatch):
+    # on this scipy the module is found and gives scipy.fft's bits; one that gives other
+    # bits (here a forward transform scaled by 2) is not used
+    from scipy.fft._pocketfft import pypocketfft
+
+    assert fft._pocketfft is pypocketfft
+
+    import types
+
+    import scipy.fft._pocketfft
+
+    wrong = types.SimpleNamespace(r2c=lambda x, *args: 2.0 * pypocketfft.r2c(x, *args),
+                                  c2r=pypocketfft.c2r)
+    monkeypatch.setattr(scipy.fft._pocketfft, "pypocketfft", wrong)
+    assert fft._checked_pocketfft() is None
