@@ -24,7 +24,7 @@ of Multimodal Feedback Loops: the Dynamic Weighting Model", §III-B and Algorith
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -41,6 +41,24 @@ from dwmod.weights import (
 
 #: The selection rank of a slot that does not contend for the focus (see step).
 _BELOW_ANY_RANK = np.iinfo(np.int64).min
+
+#: The ModelConfig options that the one-robot step (DynamicWeighting._step_one) takes at
+#: any value, and those it takes only at the values listed: observation counts,
+#: accumulated category sets and pooling need the environments' tables. With any other
+#: value, or an option named in neither (one added to ModelConfig later, until the
+#: one-robot step takes it), one robot goes through the batched step.
+_ONE_ROBOT_ANY_VALUE = frozenset((
+    "comparison", "time_index", "idle", "labelling", "window_frames", "members", "selection",
+    "unperceived", "alone_incongruent", "threshold", "tie_tolerance"))
+_ONE_ROBOT_OPTIONS = {"count": ("objects", "others"), "category_set": ("present",),
+                      "pool_similar": (False,)}
+
+
+def _one_robot_step_takes(config: ModelConfig) -> bool:
+    """Whether the one-robot step takes every option of ``config`` as it is set."""
+    return all(option.name in _ONE_ROBOT_ANY_VALUE
+               or getattr(config, option.name) in _ONE_ROBOT_OPTIONS.get(option.name, ())
+               for option in fields(config))
 
 
 @dataclass(frozen=True)
@@ -155,14 +173,12 @@ class DynamicWeighting:
         self.rest_azimuth = float(rest_azimuth)
         self._runs = np.arange(self.n_runs)
         self._sizes = np.asarray(self.space.label_counts)                 # (M,)
-        # one robot, one environment, counts of objects, a strategy of the registry: the
-        # plain-Python step (the options it does not take, observation counts, accumulated
-        # category sets and pooling, need the environments' tables; another strategy, the
-        # arrays it is given; they go through the arrays)
+        # one robot, one environment, options the plain-Python step takes, a strategy of
+        # the registry: that step (another strategy needs the arrays it is given; they go
+        # through the arrays)
         cfg = self.config
         self._one = (self.n_runs == 1 and self.n_environments == 1
-                     and cfg.count != "observations" and cfg.category_set == "present"
-                     and not cfg.pool_similar
+                     and _one_robot_step_takes(cfg)
                      and type(strategy) in (DynamicStrategy, BinaryStrategy, ReflexStrategy))
         self._strides = self.space.strides.tolist()
         self.reset()

@@ -349,6 +349,23 @@ def test_one_robot_steps_as_a_batch_does(strategy, config):
             batch.switch_environment(0, runs=np.array([True, False]))
 
 
+def test_one_robot_takes_the_batched_step_for_options_its_own_step_does_not_know(monkeypatch):
+    # every option is named as taken by the one-robot step, or taken at some values only
+    from dataclasses import fields
+
+    from dwmod import model as model_module
+    names = {option.name for option in fields(ModelConfig)}
+    assert names == model_module._ONE_ROBOT_ANY_VALUE | set(model_module._ONE_ROBOT_OPTIONS)
+    assert DynamicWeighting(LABELS, 3)._one
+    assert not DynamicWeighting(LABELS, 3, config=ModelConfig(count="observations"))._one
+    assert not DynamicWeighting(LABELS, 3, config=ModelConfig(pool_similar=True))._one
+    assert not DynamicWeighting(LABELS, 3, n_runs=2)._one
+    # an option added to ModelConfig and not yet to the one-robot step: the batched one
+    monkeypatch.setattr(model_module, "_ONE_ROBOT_ANY_VALUE",
+                        model_module._ONE_ROBOT_ANY_VALUE - {"threshold"})
+    assert not DynamicWeighting(LABELS, 3)._one
+
+
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from(["dynamic", "binary", "reflex"]))
 def test_weights_in_range_and_no_warnings_for_random_inputs(seed, strategy):
