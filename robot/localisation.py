@@ -701,10 +701,19 @@ def kalman_predict(kf: KalmanFilter, transition: tuple[float, float, float, floa
     ----------
     R. R. Labbe, filterpy, ``KalmanFilter.predict`` (``x = Fx``, ``P = FPF' + Q``).
     """
+    _set_filter_state(kf, predicted_state(*_filter_state(kf), transition, process_noise))
+
+
+def _filter_state(kf: KalmanFilter) -> tuple[float, ...]:
+    """A 2-state filter's ``(x0, x1, p00, p01, p10, p11)`` as plain floats."""
     (x0,), (x1,) = kf.x.tolist()
     (p00, p01), (p10, p11) = kf.P.tolist()
-    x0, x1, p00, p01, p10, p11 = predicted_state(x0, x1, p00, p01, p10, p11, transition,
-                                                 process_noise)
+    return x0, x1, p00, p01, p10, p11
+
+
+def _set_filter_state(kf: KalmanFilter, state: tuple[float, ...]) -> None:
+    """Write ``(x0, x1, p00, p01, p10, p11)`` into a 2-state filter's ``x`` and ``P``."""
+    x0, x1, p00, p01, p10, p11 = state
     kf.x[0, 0], kf.x[1, 0] = x0, x1
     kf.P[0, 0], kf.P[0, 1], kf.P[1, 0], kf.P[1, 1] = p00, p01, p10, p11
 
@@ -770,11 +779,7 @@ def kalman_update_first_state(kf: KalmanFilter, z: float, r: float, weight: floa
     R. R. Labbe, filterpy, ``KalmanFilter.update``; Bar-Shalom, Li & Kirubarajan (2001)
     (the Joseph form of the covariance update).
     """
-    (x0,), (x1,) = kf.x.tolist()
-    (p00, p01), (p10, p11) = kf.P.tolist()
-    x0, x1, p00, p01, p10, p11 = updated_state(x0, x1, p00, p01, p10, p11, z, r, weight)
-    kf.x[0, 0], kf.x[1, 0] = x0, x1
-    kf.P[0, 0], kf.P[0, 1], kf.P[1, 0], kf.P[1, 1] = p00, p01, p10, p11
+    _set_filter_state(kf, updated_state(*_filter_state(kf), z, r, weight))
 
 
 def updated_state(x0: float, x1: float, p00: float, p01: float, p10: float, p11: float,
@@ -926,8 +931,9 @@ class AzimuthTracker:
     Each hypothesis is a Kalman filter, held in plain floats, with state
     ``[azimuth, rate]``, ``F = [[1, dt], [0, exp(-dt / rate_decay_s)]]``, discrete
     white-noise acceleration ``Q`` and ``H = [1, 0]``; its predict and update steps are
-    computed by :func:`kalman_predict` and :func:`kalman_update_first_state`, the same
-    equations written out for 2 x 2 matrices. A lateral angle ``theta`` measured
+    :func:`predicted_state` and :func:`updated_state`, filterpy's equations written out
+    for 2 x 2 matrices (:func:`kalman_predict` and :func:`kalman_update_first_state` on a
+    filterpy filter). A lateral angle ``theta`` measured
     at head yaw ``psi`` gives the candidates ``psi + r`` (front) and ``psi + pi - r``
     (back), ``r = asin(sin(theta) / cos(e))`` on the cone of confusion of the track's
     elevation ``e`` (``r = theta`` in the ears' plane); each hypothesis is updated with the
