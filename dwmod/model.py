@@ -500,9 +500,10 @@ class DynamicWeighting:
 
         The batched step's operations on each slot's values, in its order: the counts,
         ranks and time indices are integers, and the weights are the strategy's table
-        values, so the motor order has the same bits. The state stays in the arrays (read
-        once and written back once a frame), for :meth:`retire`, the properties and the
-        window of votes, which :meth:`_window_labels` keeps as ever.
+        values, so the motor order has the same bits. The slot state is kept in lists between
+        frames and written into the arrays only when they are read (:meth:`_sync_one`: the
+        properties, :meth:`retire`, :meth:`switch_environment`); the window of votes is
+        kept in lists too (:meth:`_window_labels_one`).
         """
         cfg = self.config
         J = self.n_objects
