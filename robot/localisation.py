@@ -265,6 +265,15 @@ class TrackerConfig:
         ears' plane. 0 assumes every source there.
     elevation_memory_s : float
         Time constant of that fit's forgetting, seconds of updates.
+    birth_min_peak : float
+        Lowest GCC-PHAT peak height, in [0, 1], from which a measurement that no track
+        takes starts a new one; a track once started is updated by any peak the cue
+        estimator gives (``LocaliserConfig.min_peak``). A higher threshold to start a
+        track than to keep one, as in the track initiation of multi-target trackers,
+        keeps the diffuse noise's peaks (0.17 in the median frame of the co-simulation's
+        noise, 0.21 at the 90th percentile) from starting tracks of their own, without
+        losing a weaker source's peaks once its track exists. 0 (default): every
+        measurement may start one.
     """
 
     frame_s: float = 0.02
@@ -281,6 +290,7 @@ class TrackerConfig:
     merge_distance: float = float(np.deg2rad(4.0))
     max_elevation: float = float(np.deg2rad(35.0))
     elevation_memory_s: float = 2.0
+    birth_min_peak: float = 0.0
 
     def __post_init__(self):
         _check_range("frame_s", self.frame_s, 1e-3, 1.0)
@@ -302,6 +312,7 @@ class TrackerConfig:
         _check_range("merge_distance", self.merge_distance, 0.0, 1.0)
         _check_range("max_elevation", self.max_elevation, 0.0, 1.5)
         _check_range("elevation_memory_s", self.elevation_memory_s, 0.05, 3600.0)
+        _check_range("birth_min_peak", self.birth_min_peak, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -1069,10 +1080,14 @@ class AzimuthTracker:
             track_candidates, track_variances = per_track[t]
             weight = self._correct(track, track_candidates[m], track_variances[m])
             self._fit_cone(track, lateral[m], variances[m], head_yaw, weight)
-        # new tracks from the measurements no track took, strongest first (none, on most frames)
+        # new tracks from the measurements no track took, strongest first (none, on most
+        # frames), from the peaks high enough to start one
         unassigned = [] if len(assigned) == len(lateral) else sorted(
             set(range(len(lateral))) - {m for _, m in assigned}, key=lambda m: -strength[m])
+        birth = self.config.birth_min_peak
         for m in unassigned:
+            if strength[m] < birth:
+                continue
             self._tracks.append(_TrackState(
                 hypotheses=[self._new_hypothesis(bm.wrap_angle_float(c), variances[m])
                             for c in candidates[m]],

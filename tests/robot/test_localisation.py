@@ -116,6 +116,34 @@ def feed(tracker, lateral_deg, yaw_deg, frames=1):
     return tracks
 
 
+@pytest.mark.parametrize("birth_min_peak, tracked", [(0.0, True), (0.25, False)])
+def test_a_weak_peak_starts_a_track_only_above_the_birth_threshold(birth_min_peak, tracked):
+    tracker = AzimuthTracker(TrackerConfig(birth_min_peak=birth_min_peak))
+    for _ in range(10):
+        tracks = tracker.update([math.radians(30.0)], [0.2], 0.0)
+    assert bool(tracks) is tracked
+
+
+def test_a_track_started_above_the_birth_threshold_is_kept_by_weaker_peaks():
+    # the threshold is for starting tracks only: a track started by strong peaks follows
+    # its source through peaks below it, as without the threshold
+    kept = []
+    for birth_min_peak in (0.0, 0.25):
+        tracker = AzimuthTracker(TrackerConfig(birth_min_peak=birth_min_peak))
+        feed(tracker, 30.0, 0.0, frames=10)
+        for k in range(100):
+            tracks = tracker.update([math.radians(30.0 + 0.05 * k)], [0.2], 0.0)
+        (track,) = tracks
+        assert track.active and abs(track.azimuth_world_deg - 35.0) < 1.0
+        kept.append((track.id, track.azimuth_world, track.variance))
+    assert kept[0] == kept[1]
+
+
+def test_the_birth_threshold_is_checked():
+    with pytest.raises(ValueError, match="birth_min_peak"):
+        TrackerConfig(birth_min_peak=1.5)
+
+
 @pytest.mark.parametrize("clutter, settled_by_one", [(0.2, False), (0.0, True)])
 def test_one_stray_measurement_does_not_settle_front_and_back(clutter, settled_by_one):
     # A source at 30° in front, the head still at 0°: front (30°) and back (150°) explain
