@@ -36,7 +36,10 @@ File format (lengths in metres, angles in degrees, colours as ``[r, g, b]`` in [
           height_m: 1.75         # person 1.75, fire 0.8, prop 0.75
           radius_m: 0.25         # footprint: person 0.25, fire 0.3, prop 0.25
           appearance:
-            rgb: [0.16, 0.38, 0.74]   # required here: clothing / flame / prop colour
+            rgb: [0.16, 0.38, 0.74]   # clothing / flame / prop colour: required for a
+                                      # person or a prop (a fire's default: orange)
+            flicker_hz: 10            # fire only: how often the flame's colours change,
+                                      # in [0, 1 / frame_s]; 0 for a steady flame
             skin_rgb: [0.87, 0.69, 0.56]   # person only, optional
             trousers_rgb: [0.2, 0.22, 0.3] # person only, optional
           levels_db_spl:         # optional: sound level at 1 m per audio label, dB SPL;
@@ -78,6 +81,9 @@ DEFAULT_SKIN_RGB = (0.87, 0.69, 0.56)
 DEFAULT_TROUSERS_RGB = (0.20, 0.22, 0.30)
 DEFAULT_FIRE_RGB = (1.0, 0.42, 0.05)
 DEFAULT_PROP_RGB = (0.55, 0.42, 0.30)
+#: How often a fire's flame changes colour, Hz: about the 10 Hz at which flames flicker
+#: in video, the frequency video flame detectors look for (Töreyin et al., 2006).
+DEFAULT_FLICKER_HZ = 10.0
 #: Smallest gap allowed between a body and the robot's footprint, m.
 ROBOT_CLEARANCE_M = 0.05
 
@@ -142,11 +148,18 @@ class Appearance:
     """Colours of a body, each ``(r, g, b)`` in [0, 1].
 
     ``rgb`` is the clothing of a person, the flame of a fire, the colour of a prop.
+    ``flicker_hz`` is how many times a second a fire's flame changes colour (held in
+    between; 0: never); other kinds ignore it.
     """
 
     rgb: tuple[float, float, float]
     skin_rgb: tuple[float, float, float] = DEFAULT_SKIN_RGB
     trousers_rgb: tuple[float, float, float] = DEFAULT_TROUSERS_RGB
+    flicker_hz: float = DEFAULT_FLICKER_HZ
+
+    def __post_init__(self):
+        if not self.flicker_hz >= 0.0 or not math.isfinite(self.flicker_hz):
+            raise ValueError(f"Appearance.flicker_hz must be >= 0 Hz, got {self.flicker_hz!r}")
 
 
 @dataclass(frozen=True)
@@ -377,7 +390,8 @@ def parse_body(raw: dict | None, reader, where: str, *, azimuth: float,
                            low=0.05, high=5.0)
     radius = reader.number(raw.get("radius_m", DEFAULT_RADIUS_M[kind]), f"{where}.radius_m",
                            low=0.05, high=3.0)
-    appearance = _appearance(reader, raw.get("appearance"), f"{where}.appearance", kind, index)
+    appearance = _appearance(reader, raw.get("appearance"), f"{where}.appearance", kind, index,
+                             frame_s)
     motion, fields = None, [position_field]
     if raw.get("motion") is not None:
         motion, waypoint_fields = _motion(reader, raw["motion"], f"{where}.motion", position,
@@ -568,9 +582,19 @@ def _room_size(reader, raw: Any, where: str) -> tuple[float, float]:
     return size
 
 
-def _appearance(reader, raw: Any, where: str, kind: str, index: int) -> Appearance:
+def _appearance(reader, raw: Any, where: str, kind: str, index: int,
+                frame_s: float) -> Appearance:
     if raw is None:
         return _default_appearance(kind, index)
+    if kind == "fire":  # the flame's colour has a default, its flicker too
+        reader.mapping(raw, where, {"rgb", "flicker_hz"})
+        flicker = reader.number(raw.get("flicker_hz", DEFAULT_FLICKER_HZ), f"{where}.flicker_hz",
+                                low=0.0)
+        if flicker > 1.0 / frame_s:
+            reader.fail(f"{where}.flicker_hz", f"must be <= {1.0 / frame_s:g} Hz, got {flicker:g}: "
+                        f"the flame can change colour once a frame at most ({frame_s * 1e3:g} ms)")
+        rgb = _colour(reader, raw["rgb"], f"{where}.rgb") if "rgb" in raw else DEFAULT_FIRE_RGB
+        return Appearance(rgb=rgb, flicker_hz=flicker)
     allowed = _APPEARANCE_FIELDS if kind == "person" else {"rgb"}
     reader.mapping(raw, where, allowed, {"rgb"})
     extra = {key: _colour(reader, raw[key], f"{where}.{key}")

@@ -10,8 +10,9 @@ bodies where the scenario says they are at the new frame.
 Scene bodies are kinematic (mass 0) and built of parts, each its own static rigid body in
 maximal coordinates (a multibody with links would cost microseconds per physics step;
 these cost almost nothing): persons (legs, torso and arms in their clothing colour, a
-head), fires (embers and seven flame tongues; three of them change colour every frame,
-drawn from the generator given to the world) and props (a box). A room (four walls and
+head), fires (embers and seven flame tongues; three of them change colour
+``appearance.flicker_hz`` times a second, 10 by default, drawn from the generator given
+to the world) and props (a box). A room (four walls and
 a ceiling) stands around the robot (``world.room_size_m``); with the tiny renderer it is
 drawn by ray casting under the bodies (:mod:`sim.room`). A body that is absent (outside its
 object's ``present`` interval) is parked 100 m under the floor, out of every
@@ -47,7 +48,7 @@ EMBER_RGB = (0.22, 0.10, 0.05)
 #: Height of the room's walls, m.
 WALL_HEIGHT_M = 2.8
 CEILING_RGB = (0.93, 0.93, 0.92)
-#: How many flame tongues of a fire change colour each frame (the largest ones).
+#: How many flame tongues of a fire change colour as it flickers (the largest ones).
 FLICKERING_TONGUES = 3
 
 
@@ -127,6 +128,8 @@ class _SceneBody:
         # tongues of three channels are cheaper in Python than in numpy)
         self.flame_uids = [uid for uid, _ in flames]
         self.flame_rgb = [tuple(float(v) for v in rgb) for _, rgb in flames]
+        self.flicker_hz = spec.appearance.flicker_hz
+        self.flicker_step: int | None = None  # the flicker's step of the colours shown
         # a sphere holding every part whatever the heading: centre height and radius, m
         self.bounds = bounds
         self.placed: tuple | None = None
@@ -169,7 +172,8 @@ class World:
     scenario : Scenario
         Any scenario; label-level ones get default bodies (:func:`sim.scene.resolve_scene`).
     rng : np.random.Generator
-        Draws the fire flicker, once per frame; the same seed gives the same images.
+        Draws the fire flicker, at each change of a flame's colours; the same seed gives
+        the same images.
     egl : bool
         Render with the EGL plugin instead of the tiny renderer (loaded first, before any
         body).
@@ -624,16 +628,28 @@ class World:
                 self._move(body, placement)
                 if placement is not None:
                     self._note_change(body)
-            if here and body.flame_uids:
-                self._note_change(body)
-                # flicker: brightness in [0.75, 1], a little more or less yellow
-                draws = self._rng.random((len(body.flame_uids), 2)).tolist()
-                for uid, (r, g, b), (bright, yellow) in zip(body.flame_uids, body.flame_rgb, draws):
-                    scale = 0.75 + 0.25 * bright
-                    colour = (r * scale, g * scale + (0.24 * yellow - 0.12), b * scale)
-                    body.rgba[uid] = [min(max(v, 0.0), 1.0) for v in colour] + [1.0]  # clipped
-                    if body.drawn:  # else shown in this colour when it comes into view
-                        self.client.changeVisualShape(uid, -1, rgbaColor=body.rgba[uid])
+            if not here:
+                body.flicker_step = None  # a flame that comes back is drawn anew
+            elif body.flame_uids and body.flicker_hz > 0.0:
+                # the colours change flicker_hz times a second and are held in between (the
+                # first change at the frame the fire appears); the 1e-9 keeps a product
+                # such as 29 × 0.02 s × 50 Hz = 28.999… in its step
+                step = math.floor(frame * self.frame_s * body.flicker_hz + 1e-9)
+                if step != body.flicker_step:
+                    body.flicker_step = step
+                    self._flicker(body)
+
+    def _flicker(self, body: _SceneBody) -> None:
+        """Draw new colours for a fire's flickering tongues: brightness in [0.75, 1], a
+        little more or less yellow."""
+        self._note_change(body)
+        draws = self._rng.random((len(body.flame_uids), 2)).tolist()
+        for uid, (r, g, b), (bright, yellow) in zip(body.flame_uids, body.flame_rgb, draws):
+            scale = 0.75 + 0.25 * bright
+            colour = (r * scale, g * scale + (0.24 * yellow - 0.12), b * scale)
+            body.rgba[uid] = [min(max(v, 0.0), 1.0) for v in colour] + [1.0]  # clipped
+            if body.drawn:  # else shown in this colour when it comes into view
+                self.client.changeVisualShape(uid, -1, rgbaColor=body.rgba[uid])
 
     def _note_change(self, body: _SceneBody) -> None:
         """Keep where a body changed, for :meth:`render`; past 64 changes (a world stepped

@@ -374,7 +374,7 @@ def run_and_render(seed, frames=60):
         for _ in range(frames):
             w.step_frame()
         for _ in range(3):
-            w.step_frame()
+            w.advance_to(w.frame_index + 5)  # a flicker step (10 Hz) apart
             images.append(w.render())
         return images
 
@@ -387,6 +387,46 @@ def test_the_same_seed_gives_identical_images_and_another_seed_another_fire():
         assert np.array_equal(a.segmentation, b.segmentation)
     assert not np.array_equal(first[0].rgb, first[1].rgb)  # the fire flickers
     assert not all(np.array_equal(a.rgb, b.rgb) for a, b in zip(first, other))
+
+
+def flame_changes(flicker_hz=None, frames=50):
+    """Frames at which the camera's image of the fire changed over ``frames`` frames from
+    its ignition (frame 50), the head still and facing it, and the flame's pixels at the
+    first."""
+    d = scenario_dict()
+    if flicker_hz is not None:
+        d["objects"][2]["body"]["appearance"] = {"flicker_hz": flicker_hz}
+    with World(parse(d), np.random.default_rng(0)) as w:
+        w.head.reset(0.0)
+        w.advance_to(50)
+        first = w.render()
+        last, changes = first.rgb, []
+        for _ in range(frames):
+            w.step_frame()
+            image = w.render().rgb
+            if not np.array_equal(image, last):
+                changes.append(w.frame_index)
+            last = image
+        return changes, first.rgb[w.object_id_image(first.segmentation) == 3]
+
+
+def test_the_flame_changes_colour_flicker_hz_times_a_second_and_holds_in_between():
+    changes, _ = flame_changes()  # the default, 10 Hz: every 5th 20 ms frame
+    assert changes == list(range(55, 101, 5))
+    assert flame_changes(25)[0] == list(range(52, 101, 2))
+    assert flame_changes(50)[0] == list(range(51, 101))  # every frame, the most
+    steady, flame = flame_changes(0)
+    assert steady == []
+    orange = (flame[:, 0] > flame[:, 1]) & (flame[:, 1] > flame[:, 2])
+    assert orange.mean() > 0.9  # a fire's appearance without rgb keeps the flame colour
+
+
+def test_a_flicker_faster_than_the_frames_is_refused():
+    for value, problem in ((60, "<= 50"), (-1, ">= 0"), ("fast", "finite number")):
+        bad(lambda d, value=value: d["objects"][2]["body"].update(appearance={"flicker_hz": value}),
+            "objects[2].body.appearance.flicker_hz", problem)
+    bad(lambda d: d["objects"][0]["body"].update(appearance={"rgb": CLOTHING, "flicker_hz": 5}),
+        "objects[0].body.appearance.flicker_hz", "unknown")  # persons do not flicker
 
 
 def test_a_kept_image_is_the_image_a_new_render_draws(world):
