@@ -127,6 +127,14 @@ localise-eval``, seed 0, 16 kHz):
   7.7° raw RMS and gave 0.19 false tracks per run instead of 1.08, but left 36.9 % on the
   wrong side, and found fewer talkers in every talker row (80 % instead of 85 % in that
   one); the broadband rows, which hear no silence, are unchanged. It is off by default.
+  Nor does the tracker's ITD variance, ``itd_noise_s / r`` for a peak of height ``r``,
+  account for it: over 36 trials 10° apart, a talker's peaks of 0.25-0.3 (20 dB, with the
+  turn) were off by 8.7° RMS and a broadband source's of the same height (0 dB) by 2.4°,
+  so the talker's error is not a function of the peak's height. A variance growing as
+  ``1 / r^2`` (2-3 µs at r = 1, which fits the broadband rows' errors from r = 0.3 to
+  0.95) left one talker at 20 dB with the turn on the wrong side in 40 % of the full
+  sweep's trials at 2 µs and in 34 % at 3 µs, as now, and found three broadband sources at
+  10 dB with the turn in 88 % and 72 % of the frames instead of 95 %.
 
 The head is a pure-geometry yaw-only head at the origin (:func:`sim.binaural.yaw_head_pose`);
 the co-simulation passes the PyBullet poses to the same synthesis API.
