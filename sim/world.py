@@ -7,18 +7,18 @@ loop. The frame rate is not the physics rate: each :meth:`World.step_frame` runs
 ``physics_substeps`` physics steps (5 steps of 1/250 s by default), then puts the scene
 bodies where the scenario says they are at the new frame.
 
-Scene bodies are kinematic (mass 0) and built of parts, each its own static rigid body in
-maximal coordinates (a multibody with links would cost microseconds per physics step;
+Scene bodies are kinematic (mass 0) and built of parts, each its own static rigid body
+in maximal coordinates (a multibody with links would cost microseconds per physics step;
 these cost almost nothing): persons (legs, torso and arms in their clothing colour, a
 head), fires (embers and seven flame tongues; three of them change colour
 ``appearance.flicker_hz`` times a second, 10 by default, drawn from the generator given
-to the world) and props (a box). A room (four walls and
-a ceiling) stands around the robot (``world.room_size_m``); with the tiny renderer it is
-drawn by ray casting under the bodies (:mod:`sim.room`). A body that is absent (outside its
-object's ``present`` interval) is parked 100 m under the floor, out of every
-view. Ground truth for each scenario object (azimuth and distance in the world and in the
-head frame, whether its source point is in the camera's view) is :meth:`World.ground_truth`;
-the part of it the closed loop reads every frame, :meth:`World.bearings`.
+to the world) and props (a box). A room (four walls and a ceiling) stands around the
+robot (``world.room_size_m``); with the tiny renderer it is drawn by ray casting under
+the bodies (:mod:`sim.room`). A body that is absent (outside its object's ``present``
+interval) is parked 100 m under the floor, out of every view. Ground truth for each
+scenario object (azimuth and distance in the world and in the head frame, whether its
+source point is in the camera's view) is :meth:`World.ground_truth`; the part of it the
+closed loop reads every frame, :meth:`World.bearings`.
 """
 
 from __future__ import annotations
