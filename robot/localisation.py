@@ -274,6 +274,13 @@ class TrackerConfig:
         noise, 0.21 at the 90th percentile) from starting tracks of their own, without
         losing a weaker source's peaks once its track exists. 0 (default): every
         measurement may start one.
+    side_frames : int
+        Updates in a row, in [1, 20], on which the log-likelihood ratio must be past
+        ``front_back_llr`` (for the same side) before a track's side is settled or
+        reversed. The clutter mixture bounds what one measurement moves the ratio by
+        (about 6.5 for a full-strength peak at ``clutter_probability`` 0.2), so with a
+        threshold below that bound one stray peak could settle a side; two frames in a
+        row keep that out at any threshold. 1 (default): the ratio's crossing settles it.
     """
 
     frame_s: float = 0.02
@@ -291,6 +298,7 @@ class TrackerConfig:
     max_elevation: float = float(np.deg2rad(35.0))
     elevation_memory_s: float = 2.0
     birth_min_peak: float = 0.0
+    side_frames: int = 1
 
     def __post_init__(self):
         _check_range("frame_s", self.frame_s, 1e-3, 1.0)
@@ -313,6 +321,9 @@ class TrackerConfig:
         _check_range("max_elevation", self.max_elevation, 0.0, 1.5)
         _check_range("elevation_memory_s", self.elevation_memory_s, 0.05, 3600.0)
         _check_range("birth_min_peak", self.birth_min_peak, 0.0, 1.0)
+        if (isinstance(self.side_frames, bool) or not isinstance(self.side_frames, (int, np.integer))
+                or not 1 <= self.side_frames <= 20):
+            raise ValueError(f"side_frames must be an integer in [1, 20], got {self.side_frames!r}")
 
 
 @dataclass(frozen=True)
@@ -920,6 +931,7 @@ class _TrackState:
     id: int = 0
     llr: float = 0.0
     resolved: bool = False
+    past: int = 0  # updates in a row with the ratio past the threshold (signed)
     active: bool = True
     # cone scale cos(elevation), and the sums of its weighted least-squares fit
     # (see AzimuthTracker._fit_cone): [Scc, Scs, Sss, bc, bs]
@@ -1267,7 +1279,13 @@ class AzimuthTracker:
             b.azimuth = bm.wrap_angle_float(candidates[0] + candidates[1] - nearer)
             b.rate = 0.0
             b.p00, b.p01, b.p10, b.p11 = a.p00, a.p01, a.p10, a.p11
-        if track.llr >= threshold or (not track.resolved and track.llr <= -threshold):
+        # +1 past the threshold for the other side, -1 for the reported side of a track not
+        # settled yet; counted over updates in a row, for the same side
+        past = 1 if track.llr >= threshold else (
+            -1 if not track.resolved and track.llr <= -threshold else 0)
+        track.past = track.past + past if past and (track.past > 0) == (past > 0) else past
+        if past and abs(track.past) >= self.config.side_frames:
+            track.past = 0
             if track.llr > 0:
                 track.hypotheses = [b, a]
                 track.llr = -track.llr

@@ -162,6 +162,28 @@ def test_one_stray_measurement_does_not_settle_front_and_back(clutter, settled_b
         assert track.front_back_resolved and abs(track.azimuth_world_deg - 30.0) < 2.0
 
 
+@pytest.mark.parametrize("side_frames, settled_by_one", [(1, True), (2, False)])
+def test_a_threshold_below_one_frames_bound_needs_two_frames_to_keep_a_stray_peak_out(
+        side_frames, settled_by_one):
+    # The same stray frame, with the side settled at a log-likelihood ratio of 6: under
+    # the ~6.5 that the clutter mixture lets one full-strength measurement move it by, so
+    # that frame alone settles the side (wrongly), unless the ratio must stay past the
+    # threshold for two updates in a row; then the consistent frames settle it right.
+    tracker = AzimuthTracker(TrackerConfig(front_back_llr=6.0, side_frames=side_frames))
+    (track,) = feed(tracker, 30.0, 0.0, frames=10)
+    (track,) = feed(tracker, 40.0, 10.0)
+    assert track.front_back_resolved is settled_by_one
+    if not settled_by_one:
+        (track,) = feed(tracker, 20.0, 10.0, frames=5)
+        assert track.front_back_resolved and abs(track.azimuth_world_deg - 30.0) < 2.0
+
+
+def test_side_frames_must_be_a_small_positive_integer():
+    for value in (0, 21, 1.5, True):
+        with pytest.raises(ValueError, match="side_frames"):
+            TrackerConfig(side_frames=value)
+
+
 def _lateral_deg(source_deg, yaw_deg):
     """The lateral angle a source at ``source_deg`` has for a head at ``yaw_deg``."""
     return math.degrees(math.asin(math.sin(math.radians(source_deg - yaw_deg))))
