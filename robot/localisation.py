@@ -279,8 +279,9 @@ class TrackerConfig:
         ``front_back_llr`` (for the same side) before a track's side is settled or
         reversed. The clutter mixture bounds what one measurement moves the ratio by
         (about 6.5 for a full-strength peak at ``clutter_probability`` 0.2), so with a
-        threshold below that bound one stray peak could settle a side; two frames in a
-        row keep that out at any threshold. 1 (default): the ratio's crossing settles it.
+        threshold below that bound one stray peak settles a side; at 2 it does so only if
+        the next update leaves the ratio past the threshold too (a frame that contradicts
+        it keeps the side open). 1 (default): the ratio's crossing settles it.
     """
 
     frame_s: float = 0.02
