@@ -128,7 +128,6 @@ class _SceneBody:
         # tongues of three channels are cheaper in Python than in numpy)
         self.flame_uids = [uid for uid, _ in flames]
         self.flame_rgb = [tuple(float(v) for v in rgb) for _, rgb in flames]
-        self.flicker_hz = spec.appearance.flicker_hz
         self.flicker_step: int | None = None  # the flicker's step of the colours shown
         # a sphere holding every part whatever the heading: centre height and radius, m
         self.bounds = bounds
@@ -630,11 +629,11 @@ class World:
                     self._note_change(body)
             if not here:
                 body.flicker_step = None  # a flame that comes back is drawn anew
-            elif body.flame_uids and body.flicker_hz > 0.0:
+            elif body.flame_uids and (rate := body.spec.appearance.flicker_hz) > 0.0:
                 # the colours change flicker_hz times a second and are held in between (the
                 # first change at the frame the fire appears); the 1e-9 keeps a product
                 # such as 29 × 0.02 s × 50 Hz = 28.999… in its step
-                step = math.floor(frame * self.frame_s * body.flicker_hz + 1e-9)
+                step = math.floor(frame * self.frame_s * rate + 1e-9)
                 if step != body.flicker_step:
                     body.flicker_step = step
                     self._flicker(body)
