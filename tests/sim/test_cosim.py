@@ -703,6 +703,27 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path, short_file, ca
     assert twins[0] == twins[1] and twins[0]["dynamic"]["mean_moves"] > 0
 
 
+@pytest.mark.slow
+def test_the_papers_claim_holds_in_the_closed_loop(tmp_path, capsys):
+    """The paper's claim at the physical level, on the bundled fire scenario at ε = 0.4: the
+    dynamic weighting turns the head less than the binary weighting and the reflex, with a
+    smaller variance, at the label level (with and without the neck) as in the closed loop;
+    and the attended object's localisation error falls once the head has turned to it
+    (§II-C). Six seeded runs per strategy with the camera at 10 Hz: the acceptance command
+    of the README runs fifty with the camera every frame."""
+    assert main(["cosim", "fire", "--runs", "6", "--label-runs", "6", "--camera-every", "5",
+                 "--error-rate", "0.4", "--workers", "2", "--out", str(tmp_path / "out")]) == 0
+    metrics = json.loads((tmp_path / "out" / "metrics.json").read_text())
+    for level in ("strategies", "label_level", "label_level_neck"):
+        stats = metrics[level]
+        for other in ("binary", "reflex"):
+            assert stats["dynamic"]["mean_moves"] < stats[other]["mean_moves"], (level, other)
+            assert stats["dynamic"]["var_moves"] < stats[other]["var_moves"], (level, other)
+    dynamic = metrics["strategies"]["dynamic"]
+    assert dynamic["attended_turns"] > 0
+    assert dynamic["attended_error_after_deg"] < dynamic["attended_error_before_deg"]
+
+
 def test_a_body_sets_its_own_sound_level_and_a_bad_one_is_named(tmp_path):
     from sim.cosim import SoundScene
     from sim.errors import InputError
