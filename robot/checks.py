@@ -11,6 +11,11 @@ def is_number(value) -> bool:
         value, (int, float, np.integer, np.floating))
 
 
+def is_integer(value) -> bool:
+    """Whether ``value`` is an integer (int or numpy's), not a bool."""
+    return not isinstance(value, bool) and isinstance(value, (int, np.integer))
+
+
 def all_finite(array: np.ndarray) -> bool:
     """Whether every element of ``array`` is finite (the ufunc reductions themselves:
     ``np.all`` and ``ndarray.all`` add Python-level wrappers, microseconds in a loop)."""

@@ -75,6 +75,7 @@ from scipy.optimize import linear_sum_assignment
 
 from robot import binaural_model as bm
 from robot import fft
+from robot.checks import is_integer as _is_integer
 from robot.checks import is_number as _is_number
 
 #: Reference sound pressure for dB SPL, pascals.
@@ -86,6 +87,11 @@ _CONTRADICTION_RAD = float(np.deg2rad(30.0))
 def _check_range(name: str, value, low: float, high: float) -> None:
     if not _is_number(value) or not low <= value <= high:
         raise ValueError(f"{name} must be a number in [{low}, {high}], got {value!r}")
+
+
+def _check_integer(name: str, value, low: int, high: int) -> None:
+    if not _is_integer(value) or not low <= value <= high:
+        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
 
 
 @dataclass(frozen=True)
@@ -179,16 +185,14 @@ class LocaliserConfig:
         if self.itd_model not in bm.ITD_MODELS:
             raise ValueError(f"itd_model must be one of {bm.ITD_MODELS}, got {self.itd_model!r}")
         _check_range("max_lag_s", self.max_lag_s, 0.5e-3, 2e-3)
-        if (isinstance(self.lag_points, bool) or not isinstance(self.lag_points, (int, np.integer))
-                or not 33 <= self.lag_points <= 1025 or self.lag_points % 2 == 0):
+        if (not _is_integer(self.lag_points) or not 33 <= self.lag_points <= 1025
+                or self.lag_points % 2 == 0):
             raise ValueError(f"lag_points must be an odd integer in [33, 1025], got {self.lag_points!r}")
         low, high = self.band_hz
         if not (_is_number(low) and _is_number(high) and 0.0 <= low < high <= self.fs / 2):
             raise ValueError(f"band_hz must be (low, high) with 0 <= low < high <= fs/2, "
                              f"got {self.band_hz!r}")
-        if (isinstance(self.max_sources, bool) or not isinstance(self.max_sources, (int, np.integer))
-                or not 1 <= self.max_sources <= 8):
-            raise ValueError(f"max_sources must be an integer in [1, 8], got {self.max_sources!r}")
+        _check_integer("max_sources", self.max_sources, 1, 8)
         if not _is_number(self.min_peak) or not 0.0 < self.min_peak < 1.0:
             raise ValueError(f"min_peak must be in (0, 1), got {self.min_peak!r}")
         if not _is_number(self.relative_peak) or not 0.0 < self.relative_peak <= 1.0:
@@ -307,10 +311,8 @@ class TrackerConfig:
         _check_range("acceleration_noise", self.acceleration_noise, 1e-3, 100.0)
         _check_range("rate_decay_s", self.rate_decay_s, 1e-3, 100.0)
         _check_range("gate", self.gate, 1.0, 20.0)
-        for name in ("confirm_hits", "confirm_window"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= 100:
-                raise ValueError(f"{name} must be an integer in [1, 100], got {value!r}")
+        _check_integer("confirm_hits", self.confirm_hits, 1, 100)
+        _check_integer("confirm_window", self.confirm_window, 1, 100)
         if self.confirm_hits > self.confirm_window:
             raise ValueError("confirm_hits must not exceed confirm_window, "
                              f"got {self.confirm_hits} > {self.confirm_window}")
@@ -322,9 +324,7 @@ class TrackerConfig:
         _check_range("max_elevation", self.max_elevation, 0.0, 1.5)
         _check_range("elevation_memory_s", self.elevation_memory_s, 0.05, 3600.0)
         _check_range("birth_min_peak", self.birth_min_peak, 0.0, 1.0)
-        if (isinstance(self.side_frames, bool) or not isinstance(self.side_frames, (int, np.integer))
-                or not 1 <= self.side_frames <= 20):
-            raise ValueError(f"side_frames must be an integer in [1, 20], got {self.side_frames!r}")
+        _check_integer("side_frames", self.side_frames, 1, 20)
 
 
 @dataclass(frozen=True)

@@ -704,7 +704,7 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path, short_file, ca
 
 
 @pytest.mark.slow
-def test_the_papers_claim_holds_in_the_closed_loop(tmp_path, capsys):
+def test_the_papers_claim_holds_in_the_closed_loop(tmp_path):
     """The paper's claim at the physical level, on the bundled fire scenario at ε = 0.4: the
     dynamic weighting turns the head less than the binary weighting and the reflex, with a
     smaller variance, at the label level (with and without the neck) as in the closed loop;
