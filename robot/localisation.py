@@ -154,6 +154,12 @@ class LocaliserConfig:
         1 kHz (``sim/localise_eval.py`` gives the trace). Default False.
     noise_memory_s : float
         Time constant of that mean, seconds of silent frames.
+    phat_beta : float
+        Exponent of the whitening, in [0, 1]: each bin of the cross-spectrum is divided
+        by ``|X_L X_R*|^β`` (PHAT-β), the correlation normalised so that one fully
+        coherent source still peaks at 1. 1 (default) is GCC-PHAT, every bin weighted
+        alike; below 1 the bins where the ears' signals are strong weigh more, as a
+        talker's voiced bins below 1 kHz are against the diffuse noise.
     """
 
     fs: float = 16000.0
@@ -176,6 +182,7 @@ class LocaliserConfig:
     locate_window_s: float = 1.25e-4
     noise_weighting: bool = False
     noise_memory_s: float = 0.2
+    phat_beta: float = 1.0
 
     def __post_init__(self):
         if not _is_number(self.fs) or not math.isfinite(self.fs) or self.fs < 8000.0:
@@ -213,6 +220,7 @@ class LocaliserConfig:
         if not isinstance(self.noise_weighting, bool):
             raise ValueError(f"noise_weighting must be true or false, got {self.noise_weighting!r}")
         _check_range("noise_memory_s", self.noise_memory_s, 1e-3, 600.0)
+        _check_range("phat_beta", self.phat_beta, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -439,6 +447,7 @@ def _estimation_plan(cfg: LocaliserConfig, n: int, lags_bytes: bytes) -> tuple:
     # r(tau) = sum_k w_k Re(G_k exp(-j omega_k tau)) / sum_k w_k (peak at tau = ITD)
     steering = weight[:, None] * np.exp(-2j * np.pi * f_band[:, None] * lags[None, :])
     steering /= weight.sum()
+    weight = weight / weight.sum()  # for PHAT-β's normalisation
     window = np.hanning(n + 2)[1:-1]
     edges = np.asarray(cfg.ild_band_edges_hz)
     ild_bins = [np.flatnonzero((freqs >= lo) & (freqs < hi)) for lo, hi in zip(edges[:-1], edges[1:])]
@@ -461,7 +470,7 @@ def _estimation_plan(cfg: LocaliserConfig, n: int, lags_bytes: bytes) -> tuple:
         if np.all(model[1:] > model[:-1]):  # strictly increasing: read in plain floats
             model, grid = model.tolist(), grid.tolist()
         tables.append((model, grid))
-    return n_fft, band, steering, window, ild_bands, tuple(tables)
+    return n_fft, band, weight, steering, window, ild_bands, tuple(tables)
 
 
 def _interp(x: float, xp, fp) -> float:
@@ -566,7 +575,7 @@ class CueEstimator:
                 raise ValueError("ear_signals contains NaN or infinite samples")
             raise ValueError("ear_signals are too large to be pressures in pascals (their "
                              "squares overflow)")
-        n_fft, band, steering, window, ild_bands, tables = self._plan(x.shape[1])
+        n_fft, band, weight, steering, window, ild_bands, tables = self._plan(x.shape[1])
         level = 10.0 * math.log10(power / _P_REF_PA**2) if power > 0.0 else -math.inf
         floor = self._noise_floor(level)
         if level < cfg.min_level_db_spl or level < floor + cfg.noise_margin_db:
@@ -593,6 +602,10 @@ class CueEstimator:
         tiny = 1e-30 * np.maximum.reduce(magnitude) + 1e-300
         # G = X_L X_R^* / |X_L X_R^*|
         whitened = cross / np.maximum(magnitude, tiny)
+        if cfg.phat_beta != 1.0:
+            # PHAT-β: G_k |X_L X_R^*|^(1 - β), normalised by sum_k w_k |X_L X_R^*|^(1 - β)
+            emphasis = np.maximum(magnitude, tiny) ** (1.0 - cfg.phat_beta)
+            whitened = whitened * (emphasis / float(weight @ emphasis))
         if cfg.noise_weighting and self._noise_cross is not None \
                 and self._noise_cross.shape == magnitude.shape and math.isfinite(floor):
             # Wiener-like weight of each bin, 1 - N_k / |X_L X_R^*| (0 where the noise heard

@@ -374,7 +374,7 @@ def test_ild_tables_are_read_as_numpy_interpolates_them():
     # the ILD-to-lateral tables are read in plain floats: numpy's values to the bit, inside,
     # at and beyond the ends and on the grid's own points
     from robot.localisation import _interp
-    tables = CueEstimator(LocaliserConfig())._plan(N)[5]
+    tables = CueEstimator(LocaliserConfig())._plan(N)[-1]
     rng = np.random.default_rng(0)
     for model, grid in tables:
         assert isinstance(model, list)
@@ -536,3 +536,33 @@ def test_the_noise_weighting_discounts_the_bins_the_noise_heard_in_silences_domi
     weighted, learned = lateral_rms(True)
     assert learned and not learned_plain     # the noise of the first 0.5 s was learned
     assert weighted < 0.8 * plain
+
+
+def test_phat_beta_keeps_a_coherent_source_at_one_and_weighs_a_talkers_strong_bins_more():
+    # One source and no noise: the ears' signals are a delay and a filter of one another,
+    # so every bin is coherent and PHAT-β's normalisation still gives a peak of 1, at the
+    # ITD GCC-PHAT finds.
+    def clean(beta):
+        frames = run([40], frames=10, snr_db=120.0,
+                     expert=LocalisationExpert(LocaliserConfig(phat_beta=beta)))
+        return [(f.estimate.itd_s[0], f.estimate.strength[0]) for f in frames[3:]]
+
+    for (itd_phat, peak_phat), (itd_beta, peak_beta) in zip(clean(1.0), clean(0.5)):
+        assert peak_beta == pytest.approx(1.0, abs=0.02) and peak_phat == pytest.approx(1.0, abs=0.02)
+        assert abs(itd_beta - itd_phat) < 2e-6
+
+    # A talker against the diffuse noise: its voiced frames outweigh the noise in the few
+    # bins below 1 kHz, which PHAT-β weighs more than GCC-PHAT's every-bin-alike.
+    def lateral_rms(beta):
+        expert = LocalisationExpert(LocaliserConfig(phat_beta=beta))
+        # silent for the first 0.5 s, so that the level gate knows the noise's level and
+        # the talker's pauses give no cues
+        frames = run([50], frames=300, snr_db=10.0, kind="talking", expert=expert,
+                     active_of=lambda k: [k >= 25])
+        errors = [abs(math.degrees(f.estimate.lateral[0]) - 50.0) for f in frames[25:]
+                  if f.estimate.lateral.size]
+        return math.sqrt(np.mean(np.square(errors)))
+
+    assert lateral_rms(0.5) < 0.8 * lateral_rms(1.0)
+    with pytest.raises(ValueError, match="phat_beta must be a number in"):
+        LocaliserConfig(phat_beta=1.5)
