@@ -43,6 +43,7 @@ import numpy as np
 
 from sim.errors import InputError
 from sim.evaluation import proportion_interval
+from sim.options import add_expert_arguments
 from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
 from sim.plugins import add_plugin_argument, load_plugins, loaded
 from sim.scenario import Scenario, load_scenario
@@ -403,19 +404,13 @@ def register(subparsers) -> None:
                         help="write video.mp4 of run 0 of the first strategy")
     parser.add_argument("--set", action="append", default=[], metavar="OPTION=VALUE",
                         dest="options", help="a model option (see dwmod reproduce --help-options)")
-    parser.add_argument("--localisation", action="append", default=[], metavar="OPTION=VALUE",
-                        help="an option of the localisation expert's cues, a field of "
-                             "robot.localisation.LocaliserConfig (e.g. noise_weighting=true)")
-    parser.add_argument("--tracking", action="append", default=[], metavar="OPTION=VALUE",
-                        help="an option of its tracker, a field of "
-                             "robot.localisation.TrackerConfig (angles in radians)")
+    add_expert_arguments(parser)
     parser.set_defaults(func=run)
 
 
 def _validate(args):
-    from robot.localisation import LocaliserConfig, TrackerConfig
     from sim.cosim import CosimConfig
-    from sim.options import parse_pairs
+    from sim.options import expert_configs
     from sim.reproduce import parse_options, parse_strategies
 
     load_plugins(args.plugins)
@@ -431,9 +426,7 @@ def _validate(args):
         raise InputError("command line", "--error-rate", f"must be in [0, 1], got {args.error_rate:g}")
     model = parse_options(args.options)
     # the sampling rate and the frame length are the loop's
-    localisation = parse_pairs(args.localisation, LocaliserConfig, "--localisation",
-                               fixed=("fs", "frame_s"))
-    tracking = parse_pairs(args.tracking, TrackerConfig, "--tracking", fixed=("frame_s",))
+    localisation, tracking = expert_configs(args)
     scenario = load_scenario(args.scenario)
     if args.error_rate is not None:
         scenario = scenario.with_error_rate(args.error_rate)

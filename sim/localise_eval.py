@@ -156,6 +156,7 @@ from robot import binaural_model as bm
 from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfig
 from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
 from sim.evaluation import proportion_interval
+from sim.options import add_expert_arguments, expert_configs
 from sim.outputs import OutputDir, atomic_write_text
 from sim.sources import db_spl_to_pa, make_source
 from sim.suite import add_suite_arguments, check_suite_arguments, format_summary
@@ -449,8 +450,9 @@ def conditions(quick: bool) -> tuple[list[Condition], list[Condition]]:
 
 
 def _run_row(condition: Condition, azimuths_deg: np.ndarray, duration: float, seeds,
-             progress) -> tuple[dict, dict]:
-    """Run one row's trials (one per azimuth, each from the next of ``seeds``)."""
+             progress, experts: dict) -> tuple[dict, dict]:
+    """Run one row's trials (one per azimuth, each from the next of ``seeds``);
+    ``experts`` holds :func:`run_trial`'s ``localisation`` and ``tracking``."""
     raw, tracked, errors_by_azimuth = [], [], []
     raw_runs, tracked_runs = [], []  # per run: sum of squares, count
     missed = tracked_total = sounding = confusions = scored = false_tracks = 0
@@ -463,7 +465,7 @@ def _run_row(condition: Condition, azimuths_deg: np.ndarray, duration: float, se
         azimuths = (first, *_other_azimuths(first, condition.sources - 1, rng))
         direction = (1 if i % 2 == 0 else -1) if condition.turn else 0
         result = run_trial(Trial(azimuths, condition.snr_db, direction, duration,
-                                 kind=condition.kind, **head), rng)
+                                 kind=condition.kind, **head), rng, **experts)
         raw += result["raw_errors"]
         tracked += result["tracked_errors"]
         for errors, runs in ((result["raw_errors"], raw_runs),
@@ -501,7 +503,9 @@ def _run_row(condition: Condition, azimuths_deg: np.ndarray, duration: float, se
     return row, details
 
 
-def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
+def run_suite(quick: bool, seed: int = 0, progress=None, *,
+              localisation: LocaliserConfig | None = None,
+              tracking: TrackerConfig | None = None) -> dict:
     """Run the whole sweep; return the table rows and the headline numbers.
 
     Parameters
@@ -516,6 +520,9 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
         row for its bootstrap intervals).
     progress : callable, optional
         Called with ``(done, total)`` after each trial.
+    localisation, tracking : LocaliserConfig, TrackerConfig, optional
+        The expert's options in every trial (default: its defaults), as in
+        :func:`run_trial`.
 
     Returns
     -------
@@ -530,6 +537,7 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
     azimuths_deg = np.arange(-180, 180, step_deg)
     extra_azimuths_deg = np.arange(-165, 180, 90) if quick else azimuths_deg
     grid, extra = conditions(quick)
+    experts = {"localisation": localisation, "tracking": tracking}
     total = len(grid) * azimuths_deg.size
     total_extra = len(extra) * extra_azimuths_deg.size
     root = np.random.SeedSequence(seed)
@@ -554,7 +562,7 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
         is_grid = index < len(grid)
         row, details = _run_row(condition, azimuths_deg if is_grid else extra_azimuths_deg,
                                 duration if condition.kind == "noise" else talker_duration,
-                                trial_seeds if is_grid else extra_seeds, advance)
+                                trial_seeds if is_grid else extra_seeds, advance, experts)
         bootstrap = np.random.default_rng(bootstrap_seeds[index])
         for key, runs in (("raw_lateral_rms_ci95", details["raw_runs"]),
                           ("tracked_rms_ci95", details["tracked_runs"])):
@@ -575,7 +583,7 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
     noise_only = {}
     for snr in snrs:
         false_tracks = [run_trial(Trial((), snr, 0, duration),
-                                  np.random.default_rng(next(noise_seeds)))["false_tracks"]
+                                  np.random.default_rng(next(noise_seeds)), **experts)["false_tracks"]
                         for _ in range(NOISE_ONLY_RUNS)]
         noise_only[f"snr{snr:g}"] = round(float(np.mean(false_tracks)), 3)
 
@@ -615,7 +623,7 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
         "mismatch_kuhn_snr20_turn_tracked_rms_deg": pick(1, 20.0, "turn", "tracked_rms_deg",
                                                          synthesis="Kuhn ITD"),
         "noise_only_false_tracks_per_run": noise_only,
-        "track_survives_2s_silence": silence_survival(),
+        "track_survives_2s_silence": silence_survival(**experts),
         "ms_per_frame": 1e3 * seconds / frames,
         "ms_per_frame_three_sources": 1e3 * seconds_three / frames_three if frames_three else math.nan,
         "azimuth_step_deg": step_deg,
@@ -627,11 +635,14 @@ def run_suite(quick: bool, seed: int = 0, progress=None) -> dict:
             "mismatch_azimuths_deg": extra_azimuths_deg.tolist()}
 
 
-def silence_survival(fs: float = 16000.0, seed: int = 0) -> bool:
+def silence_survival(fs: float = 16000.0, seed: int = 0, *,
+                     localisation: LocaliserConfig | None = None,
+                     tracking: TrackerConfig | None = None) -> bool:
     """A source sounds for 0.6 s, is silent for 2 s, sounds again: is its track kept?
 
     True when the same track id is reported before the silence, through all of it, and
-    after it, within 5 degrees of the source.
+    after it, within 5 degrees of the source. ``localisation`` and ``tracking``: the
+    expert's options, as in :func:`run_trial`.
     """
     rng = np.random.default_rng(seed)
     streams = rng.spawn(2)
@@ -639,8 +650,9 @@ def silence_survival(fs: float = 16000.0, seed: int = 0) -> bool:
     config = BinauralConfig(fs=fs, snr_db=20.0, snr_reference_db_spl=level_at_head)
     renderer = BinauralRenderer(1, config, streams[1])
     source = make_source("noise", fs, LEVEL_DB_SPL, streams[0])
-    expert = LocalisationExpert(LocaliserConfig(fs=fs, frame_s=config.frame_s),
-                                TrackerConfig(frame_s=config.frame_s))
+    expert = LocalisationExpert(
+        replace(localisation or LocaliserConfig(), fs=fs, frame_s=config.frame_s),
+        replace(tracking or TrackerConfig(), frame_s=config.frame_s))
     azimuth = np.deg2rad(40.0)
     position = DISTANCE_M * np.array([[math.cos(azimuth), math.sin(azimuth), 0.0]])
     mics, rotation = yaw_head_pose(0.0)
@@ -766,6 +778,7 @@ def register(subparsers) -> None:
                         "mismatched-head rows at 4 azimuths, 1 s talker runs (the full "
                         "sweep: 5°, 0-40 dB, 1-3 sources, 1 s, 2 s talker runs), so its "
                         "figures differ from the full sweep's")
+    add_expert_arguments(parser)
     parser.set_defaults(func=main)
 
 
@@ -778,16 +791,19 @@ def main(args: argparse.Namespace) -> int:
     from threadpoolctl import threadpool_limits
 
     check_suite_arguments(args, PRODUCTS)
+    localisation, tracking = expert_configs(args)
+    options = {"localisation": list(args.localisation), "tracking": list(args.tracking)}
     start = time.perf_counter()
     # One BLAS thread, as dwmod cosim runs: the products are small, and with two threads
     # the GCC-PHAT's matrix product sums in another order, which moved a few figures in
     # their last digit from one machine's core count to another's.
     with threadpool_limits(limits=1):
-        result = run_suite(args.quick, args.seed)
+        result = run_suite(args.quick, args.seed, localisation=localisation, tracking=tracking)
     elapsed = time.perf_counter() - start
     with OutputDir(args.out, products=PRODUCTS) as out:
         atomic_write_text(out.path("localisation.json"),
-                          json.dumps({**result["summary"], "table": result["rows"],
+                          json.dumps({**result["summary"], "expert_options": options,
+                                      "table": result["rows"],
                                       "raw_rms_by_azimuth_deg": result["per_azimuth"],
                                       "azimuths_deg": result["azimuths_deg"],
                                       "mismatch_raw_rms_by_azimuth_deg":
@@ -795,6 +811,9 @@ def main(args: argparse.Namespace) -> int:
                                       "mismatch_azimuths_deg": result["mismatch_azimuths_deg"]},
                                      indent=2) + "\n")
         _plot(result, out)
+    given = [*args.localisation, *args.tracking]
+    if given:
+        print(f"the localisation expert's options: {', '.join(given)} (the others its defaults)")
     print(format_table(result["rows"]))
     print()
     print(format_summary(result["summary"]))

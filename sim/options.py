@@ -1,8 +1,9 @@
 """``OPTION=VALUE`` pairs from the command line into a configuration dataclass.
 
 ``dwmod reproduce --set`` and ``dwmod cosim --set`` fill :class:`dwmod.ModelConfig` this
-way, and ``dwmod cosim --localisation`` and ``--tracking`` the localisation expert's
-:class:`robot.localisation.LocaliserConfig` and :class:`~robot.localisation.TrackerConfig`.
+way, and ``dwmod cosim`` and ``dwmod localise-eval`` take ``--localisation`` and
+``--tracking`` for the localisation expert's :class:`robot.localisation.LocaliserConfig`
+and :class:`~robot.localisation.TrackerConfig` (:func:`add_expert_arguments`).
 Each value is parsed by its field's annotation (``bool``, ``int``, ``float`` or ``str``,
 or one of them or ``None``, given as ``none``), so a field added to one of those classes
 is settable at once; the class's own checks then validate it.
@@ -10,6 +11,7 @@ is settable at once; the class's own checks then validate it.
 
 from __future__ import annotations
 
+import argparse
 import typing
 from dataclasses import fields
 
@@ -84,3 +86,32 @@ def parse_pairs(pairs: list[str], cls, flag: str, fixed: tuple[str, ...] = (),
         return cls(**values)
     except ValueError as error:
         raise InputError("command line", flag, str(error)) from None
+
+
+def add_expert_arguments(parser: argparse.ArgumentParser) -> None:
+    """Add ``--localisation OPTION=VALUE`` and ``--tracking OPTION=VALUE`` (each
+    repeatable): the localisation expert's options, read by :func:`expert_configs`."""
+    parser.add_argument("--localisation", action="append", default=[], metavar="OPTION=VALUE",
+                        help="an option of the localisation expert's cues, a field of "
+                             "robot.localisation.LocaliserConfig (e.g. noise_weighting=true)")
+    parser.add_argument("--tracking", action="append", default=[], metavar="OPTION=VALUE",
+                        help="an option of its tracker, a field of "
+                             "robot.localisation.TrackerConfig (angles in radians)")
+
+
+def expert_configs(args: argparse.Namespace) -> tuple:
+    """The :class:`~robot.localisation.LocaliserConfig` and
+    :class:`~robot.localisation.TrackerConfig` of ``args.localisation`` and
+    ``args.tracking``; the sampling rate and the frame length are the command's own.
+
+    Raises
+    ------
+    InputError
+        As :func:`parse_pairs`.
+    """
+    from robot.localisation import LocaliserConfig, TrackerConfig
+
+    localisation = parse_pairs(args.localisation, LocaliserConfig, "--localisation",
+                               fixed=("fs", "frame_s"))
+    tracking = parse_pairs(args.tracking, TrackerConfig, "--tracking", fixed=("frame_s",))
+    return localisation, tracking

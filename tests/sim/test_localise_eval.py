@@ -117,12 +117,12 @@ def test_head_turn_profile():
     assert localise_eval.head_yaw_at(1.0, 1) == pytest.approx(np.deg2rad(20.0))
 
 
-def _args(out, quick=True, seed=0):
+def _args(out, quick=True, seed=0, options=()):
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command")
     localise_eval.register(sub)
     argv = ["localise-eval", "--out", str(out), "--seed", str(seed)] + (["--quick"] if quick else [])
-    return parser.parse_args(argv)
+    return parser.parse_args(argv + list(options))
 
 
 @pytest.mark.slow
@@ -131,6 +131,7 @@ def test_quick_suite_writes_its_files_and_meets_the_goals(tmp_path, capsys):
     assert args.func(args) == 0
     data = json.loads((tmp_path / "eval" / "localisation.json").read_text())
     assert KEYS | NEW_KEYS <= set(data) and data["table"]
+    assert data["expert_options"] == {"localisation": [], "tracking": []}
     for key in NEW_KEYS:
         assert np.isfinite(data[key]), key
     assert (tmp_path / "eval" / "error_vs_azimuth.png").stat().st_size > 0
@@ -165,3 +166,34 @@ def test_quick_suite_writes_its_files_and_meets_the_goals(tmp_path, capsys):
 def test_bad_seed_is_an_input_error(tmp_path):
     with pytest.raises(InputError, match="--seed"):
         localise_eval.main(_args(tmp_path / "x", seed=-1))
+
+
+@pytest.mark.parametrize("options, message", [
+    (["--localisation", "phat_beta=2"], "--localisation: phat_beta must be a number in"),
+    (["--localisation", "fs=8000"], "--localisation fs: set by the command itself"),
+    (["--tracking", "gate=wide"], "--tracking gate: 'wide' is not a number"),
+    (["--tracking", "phat_beta=0.5"], "--tracking phat_beta: unknown option"),
+])
+def test_a_bad_expert_option_is_an_input_error_before_any_work(tmp_path, options, message):
+    with pytest.raises(InputError, match=message):
+        localise_eval.main(_args(tmp_path / "x", options=options))
+    assert not (tmp_path / "x").exists()
+
+
+def test_the_suite_gives_every_trial_the_experts_options():
+    from robot.localisation import LocaliserConfig, TrackerConfig
+
+    def row(experts):
+        seeds = iter(np.random.SeedSequence(0).spawn(2))
+        return localise_eval._run_row(localise_eval.Condition(1, 10.0, True, "talking"),
+                                      np.array([40.0, -120.0]), 1.0, seeds, lambda: None,
+                                      experts)[0]
+
+    plain = row({})
+    assert row({"localisation": None, "tracking": None}) == plain
+    beta = row({"localisation": LocaliserConfig(phat_beta=0.5)})
+    assert beta["raw_lateral_rms_deg"] != plain["raw_lateral_rms_deg"]
+    # the tracking options reach the silence test too: a track kept through at most 1 s
+    # of silence does not survive the test's 2 s
+    assert localise_eval.silence_survival()
+    assert not localise_eval.silence_survival(tracking=TrackerConfig(max_silence_s=1.0))
