@@ -127,6 +127,11 @@ localise-eval``, seed 0, 16 kHz):
   7.7° raw RMS and gave 0.19 false tracks per run instead of 1.08, but left 36.9 % on the
   wrong side, and found fewer talkers in every talker row (80 % instead of 85 % in that
   one); the broadband rows, which hear no silence, are unchanged. It is off by default.
+  Dividing each bin by its magnitude to the power 0.5 instead of 1 (PHAT-β,
+  ``LocaliserConfig(phat_beta=0.5)``, ``--localisation phat_beta=0.5``), so that the
+  strong bins weigh more, placed one talker at 20 dB with a still head to 5.5° raw RMS
+  instead of 10.2°, but left 43 % on the wrong side with the turn instead of 34 % (at
+  10 dB, 51 % instead of 35 %); it is off by default too.
   Nor does the tracker's ITD variance, ``itd_noise_s / r`` for a peak of height ``r``,
   account for it: over 36 trials 10° apart, a talker's peaks of 0.25-0.3 (20 dB, with the
   turn) were off by 8.7° RMS and a broadband source's of the same height (0 dB) by 2.4°,
