@@ -521,20 +521,25 @@ def test_small_and_large_itd_arrays_invert_alike():
     assert bm.lateral_from_itd(0.0) == 0.0
 
 
-def test_the_noise_weighting_discounts_the_bins_the_noise_heard_in_silences_dominates():
-    # A talker heard between silences against the diffuse noise: its voiced frames
-    # outweigh the noise in few bins, which GCC-PHAT weights like every other.
-    def lateral_rms(noise_weighting):
-        expert = LocalisationExpert(LocaliserConfig(noise_weighting=noise_weighting))
-        frames = run([50], frames=300, snr_db=10.0, kind="talking", expert=expert,
-                     active_of=lambda k: [k >= 25])
-        errors = [abs(math.degrees(f.estimate.lateral[0]) - 50.0) for f in frames[25:]
-                  if f.estimate.lateral.size]
-        return math.sqrt(np.mean(np.square(errors))), expert.cues._noise_cross is not None
+def talker_lateral_rms(config: LocaliserConfig) -> tuple[float, LocalisationExpert]:
+    """RMS lateral error (degrees) of a talker at 50° and 10 dB SNR against the diffuse
+    noise, over 5.5 s after 0.5 s of the noise alone (so that the level gate knows the
+    noise's level and the talker's pauses give no cues); and the expert."""
+    expert = LocalisationExpert(config)
+    frames = run([50], frames=300, snr_db=10.0, kind="talking", expert=expert,
+                 active_of=lambda k: [k >= 25])
+    errors = [abs(math.degrees(f.estimate.lateral[0]) - 50.0) for f in frames[25:]
+              if f.estimate.lateral.size]
+    return math.sqrt(np.mean(np.square(errors))), expert
 
-    plain, learned_plain = lateral_rms(False)
-    weighted, learned = lateral_rms(True)
-    assert learned and not learned_plain     # the noise of the first 0.5 s was learned
+
+def test_the_noise_weighting_discounts_the_bins_the_noise_heard_in_silences_dominates():
+    # A talker's voiced frames outweigh the noise in few bins, which GCC-PHAT weights like
+    # every other.
+    plain, plain_expert = talker_lateral_rms(LocaliserConfig())
+    weighted, expert = talker_lateral_rms(LocaliserConfig(noise_weighting=True))
+    # the noise of the first 0.5 s was learned
+    assert expert.cues._noise_cross is not None and plain_expert.cues._noise_cross is None
     assert weighted < 0.8 * plain
 
 
@@ -553,16 +558,8 @@ def test_phat_beta_keeps_a_coherent_source_at_one_and_weighs_a_talkers_strong_bi
 
     # A talker against the diffuse noise: its voiced frames outweigh the noise in the few
     # bins below 1 kHz, which PHAT-β weighs more than GCC-PHAT's every-bin-alike.
-    def lateral_rms(beta):
-        expert = LocalisationExpert(LocaliserConfig(phat_beta=beta))
-        # silent for the first 0.5 s, so that the level gate knows the noise's level and
-        # the talker's pauses give no cues
-        frames = run([50], frames=300, snr_db=10.0, kind="talking", expert=expert,
-                     active_of=lambda k: [k >= 25])
-        errors = [abs(math.degrees(f.estimate.lateral[0]) - 50.0) for f in frames[25:]
-                  if f.estimate.lateral.size]
-        return math.sqrt(np.mean(np.square(errors)))
-
-    assert lateral_rms(0.5) < 0.8 * lateral_rms(1.0)
+    beta, _ = talker_lateral_rms(LocaliserConfig(phat_beta=0.5))
+    plain, _ = talker_lateral_rms(LocaliserConfig())
+    assert beta < 0.8 * plain
     with pytest.raises(ValueError, match="phat_beta must be a number in"):
         LocaliserConfig(phat_beta=1.5)
