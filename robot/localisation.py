@@ -159,7 +159,8 @@ class LocaliserConfig:
         by ``|X_L X_R*|^β`` (PHAT-β), the correlation normalised so that one fully
         coherent source still peaks at 1. 1 (default) is GCC-PHAT, every bin weighted
         alike; below 1 the bins where the ears' signals are strong weigh more, as a
-        talker's voiced bins below 1 kHz are against the diffuse noise.
+        talker's voiced bins below 1 kHz are against the diffuse noise
+        (``sim/localise_eval.py`` gives what 0.5 does to a talker's cues and tracks).
     """
 
     fs: float = 16000.0
