@@ -65,7 +65,7 @@ from __future__ import annotations
 import bisect
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from operator import attrgetter
 
 import numpy as np
@@ -1397,6 +1397,15 @@ class LocalisationExpert:
             raise ValueError(f"LocaliserConfig.frame_s ({self.config.frame_s} s) and "
                              f"TrackerConfig.frame_s ({self.tracker.config.frame_s} s) differ")
         self._frame_samples = round(self.config.fs * self.config.frame_s)
+
+    @classmethod
+    def with_options(cls, config: LocaliserConfig | None, tracker: TrackerConfig | None, *,
+                     fs: float, frame_s: float) -> LocalisationExpert:
+        """An expert with the options of ``config`` and ``tracker`` (their defaults for
+        ``None``) at the caller's sampling rate ``fs`` and frame length ``frame_s``, which
+        replace theirs: how a simulation gives the expert a user's options."""
+        return cls(replace(config or LocaliserConfig(), fs=fs, frame_s=frame_s),
+                   replace(tracker or TrackerConfig(), frame_s=frame_s))
 
     def process(self, ear_signals, head_yaw: float) -> LocalisationFrame:
         """Estimate and track the sources of one frame.

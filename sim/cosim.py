@@ -31,7 +31,7 @@ run's seed: world, each source, the background noise, each label expert.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -456,10 +456,8 @@ class CoSimulation:
         if config.localiser == "oracle":
             self.oracle = OracleTracks(scenario.n_objects, scenario.frame_s)
         else:
-            self.localiser = LocalisationExpert(
-                replace(config.localisation or LocaliserConfig(), fs=config.fs,
-                        frame_s=scenario.frame_s),
-                replace(config.tracking or TrackerConfig(), frame_s=scenario.frame_s))
+            self.localiser = LocalisationExpert.with_options(
+                config.localisation, config.tracking, fs=config.fs, frame_s=scenario.frame_s)
         self._audio_m = scenario.audio_index
         self._visual_m = scenario.visual_index
         rates = scenario.error_rate_table()                     # (J, M, L)

@@ -152,7 +152,7 @@ import json
 import math
 import textwrap
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -284,9 +284,8 @@ def run_trial(trial: Trial, rng: np.random.Generator, *,
     # a frame's mean square pressure at 1 m at which its source sounds
     sounding_ms = db_spl_to_pa(LEVEL_DB_SPL - SOUNDING_MARGIN_DB) ** 2
     silence = np.zeros((0, config.frame_samples))
-    expert = LocalisationExpert(
-        replace(localisation or LocaliserConfig(), fs=trial.fs, frame_s=config.frame_s),
-        replace(tracking or TrackerConfig(), frame_s=config.frame_s))
+    expert = LocalisationExpert.with_options(localisation, tracking, fs=trial.fs,
+                                             frame_s=config.frame_s)
     azimuths = np.asarray(trial.azimuths, dtype=float)
     positions = DISTANCE_M * np.stack([np.cos(azimuths), np.sin(azimuths), np.zeros_like(azimuths)],
                                       axis=1)
@@ -655,9 +654,8 @@ def silence_survival(fs: float = 16000.0, seed: int = 0, *,
     config = BinauralConfig(fs=fs, snr_db=20.0, snr_reference_db_spl=level_at_head)
     renderer = BinauralRenderer(1, config, streams[1])
     source = make_source("noise", fs, LEVEL_DB_SPL, streams[0])
-    expert = LocalisationExpert(
-        replace(localisation or LocaliserConfig(), fs=fs, frame_s=config.frame_s),
-        replace(tracking or TrackerConfig(), frame_s=config.frame_s))
+    expert = LocalisationExpert.with_options(localisation, tracking, fs=fs,
+                                             frame_s=config.frame_s)
     azimuth = np.deg2rad(40.0)
     position = DISTANCE_M * np.array([[math.cos(azimuth), math.sin(azimuth), 0.0]])
     mics, rotation = yaw_head_pose(0.0)
@@ -798,6 +796,7 @@ def main(args: argparse.Namespace) -> int:
     check_suite_arguments(args, PRODUCTS)
     localisation, tracking = expert_configs(args)
     options = {"localisation": list(args.localisation), "tracking": list(args.tracking)}
+    given = [*options["localisation"], *options["tracking"]]
     start = time.perf_counter()
     # One BLAS thread, as dwmod cosim runs: the products are small, and with two threads
     # the GCC-PHAT's matrix product sums in another order, which moved a few figures in
@@ -816,7 +815,6 @@ def main(args: argparse.Namespace) -> int:
                                       "mismatch_azimuths_deg": result["mismatch_azimuths_deg"]},
                                      indent=2) + "\n")
         _plot(result, out)
-    given = [*args.localisation, *args.tracking]
     if given:
         print(f"the localisation expert's options: {', '.join(given)} (the others its defaults)")
     print(format_table(result["rows"]))
