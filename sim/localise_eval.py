@@ -52,6 +52,12 @@ Definitions
   the share of the sweep's sources behind the head (about half), not chance. Each cell
   gives how many sources it scored (``n``), and ``localisation.json`` the 95 % Wilson
   interval of its rate.
+- *Settled*: the share of the scored sources whose track (the one nearest the source or
+  its mirror image) a turn has settled (:attr:`robot.localisation.Track.front_back_resolved`);
+  *of them wrong*: the share of those settled on the mirror image's side. A wrong side
+  is either a settled track's wrong decision or an unsettled track's candidate in front
+  of a source behind the head; the two columns tell them apart (none is settled with a
+  still head).
 - *False tracks*: confirmed tracks at the end of a run farther than 30 degrees from every
   source and from every source's mirror image, per run. The same is counted in runs of
   the diffuse noise alone (``noise_only_false_tracks_per_run``, one value per SNR's noise
@@ -110,18 +116,23 @@ localise-eval``, seed 0, 16 kHz):
 - *Talkers*. One talker at 20 dB: 10.2° raw lateral RMS with a still head (p95 19°; 96 %
   of the frames it sounds in give a peak); with the turn, found in 85 % of the frames
   from 0.5 s, tracked to 10.1° RMS, 34 % on the wrong side at the end (no broadband
-  source at 20 dB is) and 1.1 false tracks per run. Three talkers at 10 dB with the turn: 75 %
-  found, 10.7° tracked RMS. In one run read frame by frame (a talker at 40°, 20 dB), the
-  voiced syllables gave low GCC-PHAT peaks (0.2-0.35) up to 17° off the source, the
-  fricative onsets high ones (0.5-0.75) on it. The diffuse noise makes these errors: the
-  same 65 trials of one talker at 20 dB with the turn, without it, give 1.2° raw RMS and 4
-  talkers on the wrong side instead of 22. In a voiced frame the talker outweighs the
+  source at 20 dB is) and 1.1 false tracks per run. The turn settled the side of 49 % of
+  the talkers, and 31 % of those wrongly; the other wrong sides are unsettled tracks of
+  talkers behind the head (every broadband source at 10-40 dB is settled, none wrongly).
+  Three talkers at 10 dB with the turn: 75 % found, 10.7° tracked RMS, 46 % settled. In
+  one run read frame by frame (a talker at 40°, 20 dB), the voiced syllables gave low
+  GCC-PHAT peaks (0.2-0.35) up to 17° off the source, the fricative onsets high ones
+  (0.5-0.75) on it. The diffuse noise makes these errors: the same 65 trials of one
+  talker at 20 dB with the turn, without it, give 1.2° raw RMS and 4 talkers on the wrong
+  side instead of 22. In a voiced frame the talker outweighs the
   noise in 13-33 % of the 100-5000 Hz bins (those below 1 kHz), which GCC-PHAT weights
   alike with the others, so its peak is moved or split; the peaks of 0.2-0.3 are off by
-  9.8° RMS where the tracker models 3.6°. In 14 of the 22 confused trials the scored track
-  was updated during the turn and still settled on the wrong side: voiced cues drifting
-  by 20-40° settled it within a few frames, and the fricatives' cues on the source did
-  not undo it with the head still after the turn. Weighting each bin of the GCC-PHAT by
+  9.8° RMS where the tracker models 3.6°. An earlier trace counted 14 of the 22 confused
+  trials whose scored track was updated during the turn and settled on the wrong side:
+  voiced cues drifting by 20-40° settled it within a few frames, and the fricatives' cues
+  on the source did not undo it with the head still after the turn. Counted by the
+  track's ``front_back_resolved`` at the end of the run (the table's ``settled``), 10 of
+  the 22 are settled on the wrong side and 12 are unsettled. Weighting each bin of the GCC-PHAT by
   how far it stands above the noise heard in the silences
   (``LocaliserConfig(noise_weighting=True)``) placed one talker at 20 dB with the turn to
   7.7° raw RMS and gave 0.19 false tracks per run instead of 1.08, but left 36.9 % on the
@@ -268,9 +279,11 @@ def run_trial(trial: Trial, rng: np.random.Generator, *,
         source sounds, :data:`SOUNDING_MARGIN_DB`), ``tracked_errors`` (degrees, per
         source and frame from 0.5 s on, pauses included), ``tracked_missed`` and
         ``tracked_total`` (source-frames), ``confusions`` and ``scored`` (front/back, per
-        source at the end), ``false_tracks`` (at the end; see the module docstring),
-        ``seconds`` (wall time of synthesis + localisation + tracking) and ``frames``. A
-        trial may have no source (the diffuse noise alone).
+        source at the end), ``settled`` (of the scored sources, those whose track a turn
+        has settled) and ``settled_wrong`` (of those, the confused), ``false_tracks`` (at
+        the end; see the module docstring), ``seconds`` (wall time of synthesis +
+        localisation + tracking) and ``frames``. A trial may have no source (the diffuse
+        noise alone).
     """
     streams = rng.spawn(len(trial.azimuths) + 1)
     level_at_head = LEVEL_DB_SPL - 20.0 * math.log10(DISTANCE_M)
@@ -324,7 +337,7 @@ def run_trial(trial: Trial, rng: np.random.Generator, *,
             tracked_errors.extend(errors)
             missed += n_missed
             total += azimuths.size
-    confusions = scored = false_tracks = 0
+    confusions = scored = settled = settled_wrong = false_tracks = 0
     if frame is not None:
         places = np.concatenate([azimuths, bm.mirror_azimuth(azimuths, yaw)])
         for track in frame.tracks:
@@ -337,13 +350,19 @@ def run_trial(trial: Trial, rng: np.random.Generator, *,
             mirror = bm.mirror_azimuth(azimuth, yaw)
             if frame.tracks:
                 estimates = np.array([tr.azimuth_world for tr in frame.tracks])
-                nearest = estimates[np.argmin(np.minimum(np.abs(bm.wrap_angle(estimates - azimuth)),
-                                                         np.abs(bm.wrap_angle(estimates - mirror))))]
-                if abs(bm.wrap_angle(nearest - mirror)) < abs(bm.wrap_angle(nearest - azimuth)):
-                    confusions += 1
+                k = int(np.argmin(np.minimum(np.abs(bm.wrap_angle(estimates - azimuth)),
+                                             np.abs(bm.wrap_angle(estimates - mirror)))))
+                nearest = estimates[k]
+                confused = (abs(bm.wrap_angle(nearest - mirror))
+                            < abs(bm.wrap_angle(nearest - azimuth)))
+                confusions += confused
+                if frame.tracks[k].front_back_resolved:
+                    settled += 1
+                    settled_wrong += confused
     return {"raw_errors": raw_errors, "raw_sounding": sounding_frames,
             "tracked_errors": tracked_errors, "tracked_missed": missed, "tracked_total": total,
-            "confusions": confusions, "scored": scored, "false_tracks": false_tracks,
+            "confusions": confusions, "scored": scored, "settled": settled,
+            "settled_wrong": settled_wrong, "false_tracks": false_tracks,
             "seconds": seconds, "frames": n_frames}
 
 
@@ -460,6 +479,7 @@ def _run_row(condition: Condition, azimuths_deg: np.ndarray, duration: float, se
     raw, tracked, errors_by_azimuth = [], [], []
     raw_runs, tracked_runs = [], []  # per run: sum of squares, count
     missed = tracked_total = sounding = confusions = scored = false_tracks = 0
+    settled = settled_wrong = 0
     seconds = 0.0
     frames = 0
     head = SYNTHESIS_HEADS[condition.synthesis]
@@ -481,6 +501,8 @@ def _run_row(condition: Condition, azimuths_deg: np.ndarray, duration: float, se
         tracked_total += result["tracked_total"]
         confusions += result["confusions"]
         scored += result["scored"]
+        settled += result["settled"]
+        settled_wrong += result["settled_wrong"]
         false_tracks += result["false_tracks"]
         errors_by_azimuth.append(_rms(result["raw_errors"]))
         seconds += result["seconds"]
@@ -498,6 +520,9 @@ def _run_row(condition: Condition, azimuths_deg: np.ndarray, duration: float, se
         "front_back_confusion": confusions / scored if scored else math.nan,
         "front_back_scored": scored,
         "front_back_confusion_ci95": proportion_interval(confusions, scored) if scored else None,
+        "front_back_settled": settled / scored if scored else math.nan,
+        # None (null in localisation.json) where no track was settled, as with a still head
+        "front_back_settled_wrong": settled_wrong / settled if settled else None,
         "false_tracks_per_run": false_tracks / azimuths_deg.size,
         "runs": int(azimuths_deg.size),
         "duration_s": duration,
@@ -678,8 +703,8 @@ def format_table(rows: list[dict]) -> str:
     """The table as fixed-width text, a rule between groups of rows of another source kind
     or synthesis head."""
     header = (f"{'sources':>7} {'SNR dB':>6} {'head':>6} {'kind':>7} {'synthesis':>10} "
-              f"{'raw lat RMS':>11} {'raw p95':>8} {'peaks':>6} {'tracked RMS':>11} {'found':>6} "
-              f"{'front/back':>10} {'n':>4} {'false/run':>9}")
+              f"{'raw RMS':>8} {'raw p95':>7} {'peaks':>6} {'tracked':>7} {'found':>6} "
+              f"{'front/back':>10} {'n':>3} {'settled':>7} {'wrong':>5} {'false/run':>9}")
     lines = [header, "-" * len(header)]
     group = None
     for r in rows:
@@ -688,23 +713,31 @@ def format_table(rows: list[dict]) -> str:
         group = (r["kind"], r["synthesis"])
         lines.append(f"{r['sources']:>7d} {r['snr_db']:>6.0f} {r['head']:>6} {r['kind']:>7} "
                      f"{r['synthesis']:>10} "
-                     f"{r['raw_lateral_rms_deg']:>10.2f}° {r['raw_lateral_p95_deg']:>7.2f}° "
+                     f"{r['raw_lateral_rms_deg']:>7.2f}° {r['raw_lateral_p95_deg']:>6.2f}° "
                      f"{r['raw_peak_fraction']:>6.1%} "
-                     f"{r['tracked_rms_deg']:>10.2f}° {r['tracked_found']:>6.1%} "
-                     f"{r['front_back_confusion']:>10.1%} {r['front_back_scored']:>4d} "
+                     f"{r['tracked_rms_deg']:>6.2f}° {r['tracked_found']:>6.1%} "
+                     f"{r['front_back_confusion']:>10.1%} {r['front_back_scored']:>3d} "
+                     f"{r['front_back_settled']:>7.0%} {_share(r['front_back_settled_wrong']):>5} "
                      f"{r['false_tracks_per_run']:>9.2f}")
     lines += textwrap.wrap(
-        "raw lat RMS, raw p95: lateral error of the GCC-PHAT peaks matched to the sources that "
+        "raw RMS, raw p95: lateral error of the GCC-PHAT peaks matched to the sources that "
         "sound in each frame; peaks: the share of those source-frames given a peak (a talker's "
-        "pauses and the gaps between its syllables are not scored raw). tracked RMS, found: the "
-        "track matched to each source in every frame from 0.5 s, pauses included (the tracker "
-        "keeps a track through a pause); a source is found when a track is within 30°. "
-        "front/back: tracks nearer the source's mirror image than the source at the end of the "
-        "run, of n sources (with a still head, the share behind it). false/run: tracks 30° from "
-        "every source and mirror image at the end of a run. synthesis: the head the ear signals "
-        "are made with (the expert inverts the matched one throughout). Anechoic; the RMS cells' "
-        "95 % intervals are in localisation.json.", width=len(header))
+        "pauses and the gaps between its syllables are not scored raw). tracked (RMS error), "
+        "found: the track matched to each source in every frame from 0.5 s, pauses included "
+        "(the tracker keeps a track through a pause); a source is found when a track is within "
+        "30°. front/back: tracks nearer the source's mirror image than the source at the end "
+        "of the run, of n sources (with a still head, the share behind it); settled: the share "
+        "of them whose track a turn has settled, wrong: of those, the share on the wrong side "
+        "(the other wrong sides are unsettled tracks of sources behind). false/run: tracks 30° "
+        "from every source and mirror image at the end of a run. synthesis: the head the ear "
+        "signals are made with (the expert inverts the matched one throughout). Anechoic; the "
+        "RMS cells' 95 % intervals are in localisation.json.", width=len(header))
     return "\n".join(lines)
+
+
+def _share(value: float | None) -> str:
+    """A share as a percentage, or ``-`` where it has none (no denominator)."""
+    return "-" if value is None else f"{value:.0%}"
 
 
 def _group_label(row: dict) -> str:

@@ -26,6 +26,15 @@ def test_one_trial_is_scored():
     assert result["raw_errors"] and max(result["raw_errors"]) < 3.0
     assert result["confusions"] == 0 and result["scored"] == 1
     assert result["tracked_missed"] == 0
+    # the turn settled the side of the source behind the head, rightly
+    assert result["settled"] == 1 and result["settled_wrong"] == 0
+
+
+def test_a_still_head_settles_no_side_and_reports_a_source_behind_on_the_wrong_one():
+    result = localise_eval.run_trial(localise_eval.Trial((np.deg2rad(140.0),), 20.0, 0, 0.8),
+                                     np.random.default_rng(0))
+    assert result["scored"] == 1 and result["settled"] == 0 and result["settled_wrong"] == 0
+    assert result["confusions"] == 1    # the unsettled track's candidate in front
 
 
 def test_the_noise_alone_is_scored_for_its_false_tracks():
@@ -157,6 +166,12 @@ def test_quick_suite_writes_its_files_and_meets_the_goals(tmp_path, capsys):
             low, high = row[f"{key}_ci95"]
             assert low <= row[f"{key}_deg"] <= high, (row, key)
         assert 0.0 < row["raw_peak_fraction"] <= 1.0
+        # no side is settled with a still head; a wrongly settled side is a confusion
+        if row["head"] == "static":
+            assert row["front_back_settled"] == 0.0 and row["front_back_settled_wrong"] is None
+        elif row["front_back_settled_wrong"] is not None:
+            wrong = row["front_back_settled"] * row["front_back_settled_wrong"]
+            assert wrong <= row["front_back_confusion"] + 1e-12
     printed = capsys.readouterr().out
     assert "front/back" in printed and "false/run" in printed and "radius +8%" in printed
     table = printed.split("\n\n")[0]
