@@ -175,7 +175,12 @@ from sim.evaluation import proportion_interval
 from sim.options import add_expert_arguments, expert_configs
 from sim.outputs import OutputDir, atomic_write_text
 from sim.sources import db_spl_to_pa, make_source
-from sim.suite import add_suite_arguments, check_suite_arguments, format_summary
+from sim.suite import (
+    add_suite_arguments,
+    check_suite_arguments,
+    format_percent,
+    format_summary,
+)
 
 #: Source level at 1 m, dB SPL, and distance from the head, metres.
 LEVEL_DB_SPL = 70.0
@@ -717,7 +722,8 @@ def format_table(rows: list[dict]) -> str:
                      f"{r['raw_peak_fraction']:>6.1%} "
                      f"{r['tracked_rms_deg']:>6.2f}° {r['tracked_found']:>6.1%} "
                      f"{r['front_back_confusion']:>10.1%} {r['front_back_scored']:>3d} "
-                     f"{r['front_back_settled']:>7.0%} {_share(r['front_back_settled_wrong']):>5} "
+                     f"{r['front_back_settled']:>7.0%} "
+                     f"{format_percent(r['front_back_settled_wrong'], 5, 0)} "
                      f"{r['false_tracks_per_run']:>9.2f}")
     lines += textwrap.wrap(
         "raw RMS, raw p95: lateral error of the GCC-PHAT peaks matched to the sources that "
@@ -733,11 +739,6 @@ def format_table(rows: list[dict]) -> str:
         "signals are made with (the expert inverts the matched one throughout). Anechoic; the "
         "RMS cells' 95 % intervals are in localisation.json.", width=len(header))
     return "\n".join(lines)
-
-
-def _share(value: float | None) -> str:
-    """A share as a percentage, or ``-`` where it has none (no denominator)."""
-    return "-" if value is None else f"{value:.0%}"
 
 
 def _group_label(row: dict) -> str:

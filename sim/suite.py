@@ -1,10 +1,11 @@
 """The command line the evaluation suites share (``localise-eval``, ``vision-eval``):
 their ``--out``, ``--quick`` and ``--seed`` options, the checks made before any work, and
-the summary lines their handlers print."""
+the summary lines their handlers print, and their tables' percentages."""
 
 from __future__ import annotations
 
 import argparse
+import math
 
 from sim.errors import InputError
 from sim.outputs import check_writable
@@ -31,3 +32,11 @@ def format_summary(summary: dict) -> str:
     """One ``key: value`` line per summary entry, floats to 4 significant digits."""
     return "\n".join(f"{key}: {value:.4g}" if isinstance(value, float) else f"{key}: {value}"
                      for key, value in summary.items())
+
+
+def format_percent(value: float | None, width: int, decimals: int = 1) -> str:
+    """A fraction in %, right-aligned in ``width``, or "-" where there was nothing to
+    score (``None`` or NaN)."""
+    if value is None or math.isnan(value):
+        return f"{'-':>{width}}"
+    return f"{value:>{width}.{decimals}%}"

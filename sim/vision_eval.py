@@ -57,7 +57,12 @@ from robot.vision import VisionConfig, VisualLabelExpert, wrap_angle
 from sim import scene
 from sim.outputs import OutputDir, atomic_write_text
 from sim.scenario import parse_scenario
-from sim.suite import add_suite_arguments, check_suite_arguments, format_summary
+from sim.suite import (
+    add_suite_arguments,
+    check_suite_arguments,
+    format_percent,
+    format_summary,
+)
 from sim.world import World
 
 RESOLUTIONS = ((80, 60), (160, 120), (320, 240))
@@ -336,11 +341,6 @@ def _kind_name(row: dict) -> str:
     return "person orange" if tuple(row["rgb"]) == ORANGE_RGB else "person"
 
 
-def _percent(value: float, width: int) -> str:
-    """A fraction in %, or "-" where there was nothing to score (NaN)."""
-    return f"{'-':>{width}}" if math.isnan(value) else f"{value:>{width}.1%}"
-
-
 def format_table(tables: dict) -> str:
     """The tables as fixed-width text."""
     lines = []
@@ -353,8 +353,9 @@ def format_table(tables: dict) -> str:
             text = f"{value:g} m" if key == "distance_m" else (
                 f"{value:.2f}" if isinstance(value, float) else str(value))
             bearing = "-" if math.isnan(r["bearing_rms_deg"]) else f"{r['bearing_rms_deg']:.2f}°"
-            lines.append(f"{text:>14} {r['objects']:>7d} {_percent(r['label_accuracy'], 8)} "
-                         f"{_percent(r['recall'], 7)} {_percent(r['precision'], 9)} {bearing:>11}")
+            lines.append(f"{text:>14} {r['objects']:>7d} {format_percent(r['label_accuracy'], 8)} "
+                         f"{format_percent(r['recall'], 7)} {format_percent(r['precision'], 9)} "
+                         f"{bearing:>11}")
         lines.append("")
 
     block("distance", "distance_m", tables["distance"])
@@ -364,8 +365,8 @@ def format_table(tables: dict) -> str:
     header = f"{'occlusion':>14} {'objects':>7} {'accuracy':>8} {'recall':>7}"
     lines.extend([header, "-" * len(header)])
     for r in tables["occlusion"]:
-        lines.append(f"{r['occlusion']:>14} {r['objects']:>7d} {_percent(r['label_accuracy'], 8)} "
-                     f"{_percent(r['recall'], 7)}")
+        lines.append(f"{r['occlusion']:>14} {r['objects']:>7d} {format_percent(r['label_accuracy'], 8)} "
+                     f"{format_percent(r['recall'], 7)}")
     s = tables["side_by_side"]
     lines.extend(["", f"orange person beside a fire: {s['objects']} objects, label accuracy "
                   f"{s['label_accuracy']:.1%}"])
