@@ -295,6 +295,22 @@ class TrackerConfig:
         threshold below that bound one stray peak settles a side; at 2 it does so only if
         the next update leaves the ratio past the threshold too (a frame that contradicts
         it keeps the side open). 1 (default): the ratio's crossing settles it.
+    still_side_s : float
+        Memory, seconds (of 20 ms updates), of a second front/back evidence added to the
+        filters' log-likelihood ratio: where each side's candidates go. The two
+        candidates of a measurement are mirror images about the interaural axis, so with
+        the head still they scatter alike, and a source's own motion moves both alike;
+        as the head turns by d the wrong side's candidates move by 2 d, the right side's
+        not at all. Each side keeps the leaky weighted mean and variance of its
+        candidates (each weighted by the larger of the two sides' probabilities that the
+        measurement is the source's), and ``(W / 2) log(v_reported / v_other)``, two
+        Gaussian fits of variance ``v`` (the mean measurement variance added) over the
+        weight ``W``, is added to the ratio (the filters' part keeps its cap on a settled
+        side). In ``dwmod localise-eval`` (full sweep, seeds 0 and 1) 1 s finds two and
+        three broadband sources more often with the turn and puts fewer of three
+        talkers on the wrong side, but more of one talker at 10 dB; in the closed loop it
+        faces the fire within 1 s less often (``docs/cosim-variants.md``). 0 (default):
+        the filters' ratio alone.
     """
 
     frame_s: float = 0.02
@@ -313,6 +329,7 @@ class TrackerConfig:
     elevation_memory_s: float = 2.0
     birth_min_peak: float = 0.0
     side_frames: int = 1
+    still_side_s: float = 0.0
 
     def __post_init__(self):
         _check_range("frame_s", self.frame_s, 1e-3, 1.0)
@@ -334,6 +351,8 @@ class TrackerConfig:
         _check_range("elevation_memory_s", self.elevation_memory_s, 0.05, 3600.0)
         _check_range("birth_min_peak", self.birth_min_peak, 0.0, 1.0)
         _check_integer("side_frames", self.side_frames, 1, 20)
+        if not (_is_number(self.still_side_s) and self.still_side_s == 0.0):
+            _check_range("still_side_s", self.still_side_s, 0.05, 3600.0)
 
 
 @dataclass(frozen=True)
@@ -952,6 +971,11 @@ class _TrackState:
     # (see AzimuthTracker._fit_cone): [Scc, Scs, Sss, bc, bs]
     cone: float = 1.0
     fit: list = field(default_factory=lambda: [0.0] * 5)
+    # TrackerConfig.still_side_s: per side (reported, other), the leaky sums of the
+    # weights, of the candidates' offsets from the side's first candidate and of their
+    # squares, and of the weighted measurement variances, and that first candidate
+    # [W, S1, S2, SR, reference]; None while the option is off
+    still: list | None = None
 
 
 class AzimuthTracker:
@@ -1014,6 +1038,10 @@ class AzimuthTracker:
         self._cone_unit = (cfg.itd_noise_s * speed_of_sound_m_s / (2.0 * head_radius_m)) ** 2
         # the fit replaces a track's scale once its standard deviation is below this
         self._cone_variance = 0.015 ** 2
+        # still_side_s: the sums' forgetting per update (None: off), and the weight a side's
+        # fit needs before it counts
+        self._still_leak = math.exp(-dt / cfg.still_side_s) if cfg.still_side_s else None
+        self._still_min_weight = 3.0
         self._tracks: list[_TrackState] = []
         self._frame = 0
         self._next_id = 1
@@ -1272,8 +1300,10 @@ class AzimuthTracker:
         """Update a track with one measurement; returns the probability that it is the
         reported side's source (its data-association weight)."""
         reported = 1.0
-        for h, (hypothesis, innovation) in enumerate(
-                zip(track.hypotheses, self._paired_innovations(track, candidates, variance))):
+        paired = self._paired_innovations(track, candidates, variance)
+        if self._still_leak is not None:
+            self._still_update(track, paired, variance)
+        for h, (hypothesis, innovation) in enumerate(zip(track.hypotheses, paired)):
             azimuth = hypothesis.azimuth
             S = hypothesis.p00 + variance
             score, weight = self._score(innovation, S)
@@ -1287,6 +1317,8 @@ class AzimuthTracker:
         a, b = track.hypotheses
         threshold = self.config.front_back_llr
         track.llr = b.log_likelihood - a.log_likelihood
+        if self._still_leak is not None:
+            track.llr += self._still_llr(track)
         if track.resolved:
             # the other side: where the source is if the settled side is its mirror image,
             # the measurement's other candidate, standing still
@@ -1303,9 +1335,17 @@ class AzimuthTracker:
             track.past = 0
             if track.llr > 0:
                 track.hypotheses = [b, a]
+                if track.still is not None:
+                    track.still.reverse()
                 track.llr = -track.llr
             track.resolved = True
-        if track.resolved and track.llr < -threshold:
+        if self._still_leak is not None:
+            if track.resolved:
+                # the filters' part of the ratio capped as below; the still part is not a sum
+                a, b = track.hypotheses
+                if b.log_likelihood - a.log_likelihood < -threshold:
+                    b.log_likelihood = a.log_likelihood - threshold
+        elif track.resolved and track.llr < -threshold:
             # hysteresis: the settled side's lead is capped, so that a turn reverses it
             track.hypotheses[1].log_likelihood = track.hypotheses[0].log_likelihood - threshold
             track.llr = -threshold
@@ -1313,6 +1353,39 @@ class AzimuthTracker:
         track.last_update_frame = self._frame
         track.active = True
         return reported
+
+    def _still_update(self, track: _TrackState, paired: tuple[float, float],
+                      variance: float) -> None:
+        """Add one measurement to each side's still-source fit (``still_side_s``):
+        ``paired`` are the two sides' innovations (:meth:`_paired_innovations`), before
+        their filters' updates."""
+        leak = self._still_leak
+        weight = max(self._score(innovation, hypothesis.p00 + variance)[1]
+                     for hypothesis, innovation in zip(track.hypotheses, paired))
+        if track.still is None:
+            track.still = [[0.0, 0.0, 0.0, 0.0, None], [0.0, 0.0, 0.0, 0.0, None]]
+        for sums, hypothesis, innovation in zip(track.still, track.hypotheses, paired):
+            candidate = hypothesis.azimuth + innovation
+            if sums[4] is None:
+                sums[4] = candidate
+            offset = bm.wrap_angle_float(candidate - sums[4])
+            sums[0] = leak * sums[0] + weight
+            sums[1] = leak * sums[1] + weight * offset
+            sums[2] = leak * sums[2] + weight * offset * offset
+            sums[3] = leak * sums[3] + weight * variance
+
+    def _still_llr(self, track: _TrackState) -> float:
+        """The still-source evidence for the other side over the reported one,
+        ``(W / 2) log(v_reported / v_other)``; 0 until both fits have weight."""
+        if track.still is None:
+            return 0.0
+        (w_a, s1_a, s2_a, sr_a, _), (w_b, s1_b, s2_b, _, _) = track.still
+        if w_a < self._still_min_weight or w_b < self._still_min_weight:
+            return 0.0
+        floor = sr_a / w_a  # the mean measurement variance
+        v_a = max(s2_a / w_a - (s1_a / w_a) ** 2, 0.0) + floor
+        v_b = max(s2_b / w_b - (s1_b / w_b) ** 2, 0.0) + floor
+        return 0.5 * w_a * math.log(v_a / v_b)
 
     def _manage(self) -> None:
         cfg = self.config

@@ -184,6 +184,43 @@ def test_side_frames_must_be_a_small_positive_integer():
             TrackerConfig(side_frames=value)
 
 
+@pytest.mark.parametrize("azimuth_deg", [150, 30, -120])
+def test_a_slow_turn_settles_the_side_only_with_the_still_source_evidence(azimuth_deg):
+    # A 20° turn at 10°/s: each side's filter follows its candidate, and the wrong side's
+    # candidate drifts steadily (twice the head's rate), which its rate takes up, so the
+    # filters' ratio settles nothing. The wrong side's candidates spread over 40° where
+    # the right side's stay in one place: the still-source evidence settles it.
+    settled = []
+    for still_side_s in (0.0, 1.0):
+        tracker = AzimuthTracker(TrackerConfig(still_side_s=still_side_s))
+        for k in range(120):
+            yaw = min(20.0, 0.2 * k)
+            tracks = feed(tracker, _lateral_deg(azimuth_deg, yaw), yaw)
+        (track,) = tracks
+        settled.append(track.front_back_resolved)
+    assert settled == [False, True]
+    assert abs(bm.wrap_angle(np.deg2rad(track.azimuth_world_deg - azimuth_deg))) < np.deg2rad(1.0)
+
+
+def test_the_still_source_evidence_is_nil_with_the_head_still():
+    # with the head still a measurement's two candidates are mirror images, so the two
+    # sides' candidates scatter alike whatever the cues' errors: no side is settled
+    rng = np.random.default_rng(3)
+    tracker = AzimuthTracker(TrackerConfig(still_side_s=1.0))
+    for _ in range(200):
+        # cues off by 3° RMS, as the tracker's variance model has them for peaks of 0.2
+        tracks = tracker.update([math.radians(40.0 + 3.0 * rng.standard_normal())], [0.2], 0.0)
+    (track,) = tracks
+    assert not track.front_back_resolved and abs(track.azimuth_world_deg - 40.0) < 2.0
+    assert tracker._still_llr(tracker._tracks[0]) == pytest.approx(0.0, abs=1e-6)
+
+
+def test_still_side_s_is_checked():
+    for value in (-1.0, 0.01, math.nan, "1", True):
+        with pytest.raises(ValueError, match="still_side_s"):
+            TrackerConfig(still_side_s=value)
+
+
 def _lateral_deg(source_deg, yaw_deg):
     """The lateral angle a source at ``source_deg`` has for a head at ``yaw_deg``."""
     return math.degrees(math.asin(math.sin(math.radians(source_deg - yaw_deg))))
