@@ -186,10 +186,9 @@ def test_side_frames_must_be_a_small_positive_integer():
 
 @pytest.mark.parametrize("azimuth_deg", [150, 30, -120])
 def test_a_slow_turn_settles_the_side_only_with_the_still_source_evidence(azimuth_deg):
-    # A 20° turn at 10°/s: each side's filter follows its candidate, and the wrong side's
-    # candidate drifts steadily (twice the head's rate), which its rate takes up, so the
-    # filters' ratio settles nothing. The wrong side's candidates spread over 40° where
-    # the right side's stay in one place: the still-source evidence settles it.
+    # A 20° turn at 10°/s, exact cues: the filters' ratio alone settles nothing (at 20°/s
+    # and faster it does). The wrong side's candidates spread over 40° where the right
+    # side's stay in one place: the still-source evidence settles it, rightly.
     settled = []
     for still_side_s in (0.0, 1.0):
         tracker = AzimuthTracker(TrackerConfig(still_side_s=still_side_s))
