@@ -303,14 +303,14 @@ class TrackerConfig:
         as the head turns by d the wrong side's candidates move by 2 d, the right side's
         not at all. Each side keeps the leaky weighted mean and variance of its
         candidates (each weighted by the larger of the two sides' probabilities that the
-        measurement is the source's), and ``(W / 2) log(v_reported / v_other)``, two
-        Gaussian fits of variance ``v`` (the mean measurement variance added) over the
-        weight ``W``, is added to the ratio (the filters' part keeps its cap on a settled
-        side). In ``dwmod localise-eval`` (full sweep, seeds 0 and 1) 1 s finds two and
-        three broadband sources more often with the turn and puts fewer of three
-        talkers on the wrong side, but more of one talker at 10 dB; in the closed loop it
-        faces the fire within 1 s less often (``docs/cosim-variants.md``). 0 (default):
-        the filters' ratio alone.
+        measurement is the source's, times its precision against a GCC-PHAT peak of
+        height 0.3 ahead), and ``(W / 2) log(v_reported / v_other)``, two Gaussian fits of
+        variance ``v`` (the mean measurement variance added) over the weight ``W``, is
+        added to the ratio (the filters' part keeps its cap on a settled side). In
+        ``dwmod localise-eval`` (full sweep, seeds 0 and 1) 1 s finds two and three
+        broadband sources more often with the turn and puts fewer talkers at 20 dB on
+        the wrong side; in the closed loop it faces the fire within 1 s about as often
+        (``docs/cosim-variants.md``). 0 (default): the filters' ratio alone.
     """
 
     frame_s: float = 0.02
@@ -1038,10 +1038,11 @@ class AzimuthTracker:
         self._cone_unit = (cfg.itd_noise_s * speed_of_sound_m_s / (2.0 * head_radius_m)) ** 2
         # the fit replaces a track's scale once its standard deviation is below this
         self._cone_variance = 0.015 ** 2
-        # still_side_s: the sums' forgetting per update (None: off), and the weight a side's
-        # fit needs before it counts
+        # still_side_s: the sums' forgetting per update (None: off), the weight a side's fit
+        # needs before it counts, and the measurement variance that weighs 1
         self._still_leak = math.exp(-dt / cfg.still_side_s) if cfg.still_side_s else None
         self._still_min_weight = 3.0
+        self._still_unit = self._lateral_variance(0.0, 0.3)
         self._tracks: list[_TrackState] = []
         self._frame = 0
         self._next_id = 1
@@ -1360,8 +1361,11 @@ class AzimuthTracker:
         ``paired`` are the two sides' innovations (:meth:`_paired_innovations`), before
         their filters' updates."""
         leak = self._still_leak
+        # the likelier side's probability that the measurement is the source's, times its
+        # precision against a peak of height 0.3 ahead: weak peaks count less
         weight = max(self._score(innovation, hypothesis.p00 + variance)[1]
                      for hypothesis, innovation in zip(track.hypotheses, paired))
+        weight = weight * self._still_unit / variance
         if track.still is None:
             track.still = [[0.0, 0.0, 0.0, 0.0, None], [0.0, 0.0, 0.0, 0.0, None]]
         for sums, hypothesis, innovation in zip(track.still, track.hypotheses, paired):
