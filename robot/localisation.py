@@ -305,8 +305,8 @@ class TrackerConfig:
         candidates (each weighted by the larger of the two sides' probabilities that the
         measurement is the source's, times its precision against a GCC-PHAT peak of
         height 0.3 ahead), and ``(W / 2) log(v_reported / v_other)``, two Gaussian fits of
-        variance ``v`` (the mean measurement variance added) over the weight ``W``, is
-        added to the ratio (the filters' part keeps its cap on a settled side). In
+        variance ``v`` (the weighted mean measurement variance added) over the weight
+        ``W``, is added to the ratio (the filters' part keeps its cap on a settled side). In
         ``dwmod localise-eval`` (full sweep, seeds 0 and 1) 1 s finds two and three
         broadband sources more often with the turn and puts fewer talkers at 20 dB on
         the wrong side; in the closed loop it faces the fire within 1 s about as often
@@ -1386,7 +1386,7 @@ class AzimuthTracker:
         (w_a, s1_a, s2_a, sr_a, _), (w_b, s1_b, s2_b, _, _) = track.still
         if w_a < self._still_min_weight or w_b < self._still_min_weight:
             return 0.0
-        floor = sr_a / w_a  # the mean measurement variance
+        floor = sr_a / w_a  # the weighted mean measurement variance
         v_a = max(s2_a / w_a - (s1_a / w_a) ** 2, 0.0) + floor
         v_b = max(s2_b / w_b - (s1_b / w_b) ** 2, 0.0) + floor
         return 0.5 * w_a * math.log(v_a / v_b)
