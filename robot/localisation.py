@@ -1340,16 +1340,15 @@ class AzimuthTracker:
                     track.still.reverse()
                 track.llr = -track.llr
             track.resolved = True
-        if self._still_leak is not None:
-            if track.resolved:
-                # the filters' part of the ratio capped as below; the still part is not a sum
-                a, b = track.hypotheses
-                if b.log_likelihood - a.log_likelihood < -threshold:
-                    b.log_likelihood = a.log_likelihood - threshold
-        elif track.resolved and track.llr < -threshold:
-            # hysteresis: the settled side's lead is capped, so that a turn reverses it
-            track.hypotheses[1].log_likelihood = track.hypotheses[0].log_likelihood - threshold
-            track.llr = -threshold
+        if track.resolved:
+            # hysteresis: the settled side's lead in the filters' part of the ratio (all of
+            # it unless still_side_s adds its part, which is not a sum) is capped, so that a
+            # turn reverses it
+            a, b = track.hypotheses
+            if b.log_likelihood - a.log_likelihood < -threshold:
+                b.log_likelihood = a.log_likelihood - threshold
+                if self._still_leak is None:
+                    track.llr = -threshold
         track.hits += 1
         track.last_update_frame = self._frame
         track.active = True
