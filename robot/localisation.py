@@ -1300,16 +1300,16 @@ class AzimuthTracker:
                  variance: float) -> float:
         """Update a track with one measurement; returns the probability that it is the
         reported side's source (its data-association weight)."""
-        reported = 1.0
         paired = self._paired_innovations(track, candidates, variance)
+        # each side's score and association weight, before either side's filter update
+        scored = [self._score(innovation, hypothesis.p00 + variance)
+                  for hypothesis, innovation in zip(track.hypotheses, paired)]
+        reported = scored[0][1]
         if self._still_leak is not None:
-            self._still_update(track, paired, variance)
-        for h, (hypothesis, innovation) in enumerate(zip(track.hypotheses, paired)):
+            self._still_update(track, paired, variance, max(w for _, w in scored))
+        for h, (hypothesis, innovation, (score, weight)) in enumerate(
+                zip(track.hypotheses, paired, scored)):
             azimuth = hypothesis.azimuth
-            S = hypothesis.p00 + variance
-            score, weight = self._score(innovation, S)
-            if h == 0:
-                reported = weight
             hypothesis.log_likelihood = self._leak * hypothesis.log_likelihood + score
             if h and track.resolved:
                 continue  # the other side of a settled track is placed anew below
@@ -1355,16 +1355,14 @@ class AzimuthTracker:
         return reported
 
     def _still_update(self, track: _TrackState, paired: tuple[float, float],
-                      variance: float) -> None:
+                      variance: float, association: float) -> None:
         """Add one measurement to each side's still-source fit (``still_side_s``):
         ``paired`` are the two sides' innovations (:meth:`_paired_innovations`), before
-        their filters' updates."""
+        their filters' updates, and ``association`` the likelier side's probability that
+        the measurement is the source's."""
         leak = self._still_leak
-        # the likelier side's probability that the measurement is the source's, times its
-        # precision against a peak of height 0.3 ahead: weak peaks count less
-        weight = max(self._score(innovation, hypothesis.p00 + variance)[1]
-                     for hypothesis, innovation in zip(track.hypotheses, paired))
-        weight = weight * self._still_unit / variance
+        # weighted by its precision against a peak of height 0.3 ahead: weak peaks count less
+        weight = association * self._still_unit / variance
         if track.still is None:
             track.still = [[0.0, 0.0, 0.0, 0.0, None], [0.0, 0.0, 0.0, 0.0, None]]
         for sums, hypothesis, innovation in zip(track.still, track.hypotheses, paired):
