@@ -82,11 +82,24 @@ from robot.checks import is_number as _is_number
 _P_REF_PA = 20e-6
 #: Lateral angle beyond which an ILD of the other side contradicts the ITD, radians.
 _CONTRADICTION_RAD = float(np.deg2rad(30.0))
+#: :attr:`LocaliserConfig.band_hz` and :attr:`LocaliserConfig.ild_band_edges_hz` by
+#: default, Hz, at 16 kHz and above; fitted to a lower sampling rate (see their docs).
+DEFAULT_BAND_HZ = (100.0, 5000.0)
+DEFAULT_ILD_BAND_EDGES_HZ = (1000.0, 1600.0, 2500.0, 4000.0, 6300.0)
+_DEFAULT_BAND_FS_HZ = 16000.0
 
 
 def _check_range(name: str, value, low: float, high: float) -> None:
     if not _is_number(value) or not low <= value <= high:
         raise ValueError(f"{name} must be a number in [{low}, {high}], got {value!r}")
+
+
+def _equals(value, default: tuple) -> bool:
+    """Whether an option's value is ``default``, given as any sequence."""
+    try:
+        return tuple(value) == default
+    except TypeError:
+        return False
 
 
 def _check_integer(name: str, value, low: int, high: int) -> None:
@@ -113,6 +126,10 @@ class LocaliserConfig:
         interpolation refines between them.
     band_hz : tuple[float, float]
         Frequency band of the GCC-PHAT, Hz; the upper edge is tapered over its top 20 %.
+        The default, (100, 5000), ends at 5/16 of ``fs`` below 16 kHz (2.5 kHz at 8 kHz):
+        the synthesis's fractional delays droop and err above ``fs/4``
+        (:mod:`sim.binaural`), and with the band to the Nyquist frequency a broadband
+        source at 8 kHz is placed 2-3° nearer the median plane, against 0.3-0.5° so.
     max_sources : int
         Most GCC-PHAT peaks (sources) per frame, in [1, 8].
     min_peak : float
@@ -120,7 +137,8 @@ class LocaliserConfig:
     relative_peak : float
         A secondary peak must reach this fraction of the highest, in (0, 1].
     ild_band_edges_hz : tuple[float, ...]
-        Edges of the ILD bands, Hz, increasing.
+        Edges of the ILD bands, Hz, increasing. The default's edges above ``fs/2`` give
+        way to ``fs/2`` for a sampling rate below 12.6 kHz.
     min_level_db_spl : float
         Frames quieter than this (mean of both ears) give no estimate: silence.
     noise_floor_s : float
@@ -169,11 +187,11 @@ class LocaliserConfig:
     itd_model: str = "woodworth"
     max_lag_s: float = 1e-3
     lag_points: int = 129
-    band_hz: tuple[float, float] = (100.0, 5000.0)
+    band_hz: tuple[float, float] = DEFAULT_BAND_HZ
     max_sources: int = 3
     min_peak: float = 0.12
     relative_peak: float = 0.25
-    ild_band_edges_hz: tuple[float, ...] = (1000.0, 1600.0, 2500.0, 4000.0, 6300.0)
+    ild_band_edges_hz: tuple[float, ...] = DEFAULT_ILD_BAND_EDGES_HZ
     min_level_db_spl: float = 0.0
     noise_floor_s: float = 5.0
     noise_margin_db: float = 3.0
@@ -188,6 +206,16 @@ class LocaliserConfig:
     def __post_init__(self):
         if not _is_number(self.fs) or not math.isfinite(self.fs) or self.fs < 8000.0:
             raise ValueError(f"fs must be at least 8000 Hz, got {self.fs!r}")
+        # the default bands, set for 16 kHz, fitted to a lower rate (also when a config is
+        # replaced with a new fs, as with_options does)
+        nyquist = self.fs / 2
+        if _equals(self.band_hz, DEFAULT_BAND_HZ) and self.fs < _DEFAULT_BAND_FS_HZ:
+            top = DEFAULT_BAND_HZ[1] * self.fs / _DEFAULT_BAND_FS_HZ
+            object.__setattr__(self, "band_hz", (DEFAULT_BAND_HZ[0], top))
+        if _equals(self.ild_band_edges_hz, DEFAULT_ILD_BAND_EDGES_HZ) \
+                and DEFAULT_ILD_BAND_EDGES_HZ[-1] > nyquist:
+            below = tuple(edge for edge in DEFAULT_ILD_BAND_EDGES_HZ if edge < nyquist)
+            object.__setattr__(self, "ild_band_edges_hz", (*below, nyquist))
         _check_range("head_radius_m", self.head_radius_m, 0.03, 0.3)
         _check_range("speed_of_sound_m_s", self.speed_of_sound_m_s, 200.0, 2000.0)
         if self.itd_model not in bm.ITD_MODELS:

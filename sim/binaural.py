@@ -20,10 +20,19 @@ at 1 m into the pressure at the two ears, from where the sources and the microph
 
 Head turns and moving sources therefore change the cues continuously, without clicks.
 
-Known limit: third-order Lagrange interpolation is flat within 0.2 dB, with phase-delay
-errors under 0.004 samples, below ``fs / 4``; between ``fs / 4`` and ``fs / 2`` it droops
-by up to 2 dB depending on the fractional part of the delay (which then differs between
-the ears and as a source moves). Render at 32 kHz or more where the top octave matters.
+Known limit: third-order Lagrange interpolation is a low-pass filter whose loss depends
+on the fractional part of the delay, worst at one half: up to 0.07 dB at ``fs / 8``,
+0.36 dB at ``3 fs / 16``, 1.1 dB at ``fs / 4``, 2.5 dB at ``5 fs / 16`` and 5.3 dB at
+``3 fs / 8`` (at 16 kHz: 2, 3, 4, 5 and 6 kHz), with phase-delay errors up to 0.006
+samples at ``3 fs / 16`` and 0.018 at ``fs / 4``. The fractional parts differ between the
+ears and change as the head or a source moves, so above ``fs / 4`` the ears' levels and
+phases carry a small error of their own. At 16 kHz with the head shadow off, a white
+source 2 m away is 1.5 dB below its free-field level at both ears straight ahead, and 0.3
+and 2.0 dB below it at the two ears at 90° (a level difference of 1.7 dB that the
+spherical head does not make); against the diffuse noise a broadband source's SNR is
+lower than set by as much. A talker's energy lies mostly below 1 kHz. Render at 32 kHz or
+more where the top octave matters; the localisation expert's default band is fitted to
+rates below 16 kHz (:class:`robot.localisation.LocaliserConfig`).
 Optionally a measured HRIR set read from a SOFA file (:class:`SofaHead`, the ``sofa`` extra)
 replaces the spherical head.
 

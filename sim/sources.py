@@ -351,7 +351,9 @@ class Footsteps(SoundSource):
     def _setup(self) -> None:
         self._thud_zi = np.zeros((1, 2))
         self._scuff_zi = np.zeros((2, 2))
-        self._scuff_sos = sps.butter(2, [500.0 / (self.fs / 2), 4000.0 / (self.fs / 2)],
+        # the band's top below the Nyquist frequency at the lowest rates (3.6 kHz at 8 kHz)
+        top = min(4000.0, 0.45 * self.fs)
+        self._scuff_sos = sps.butter(2, [500.0 / (self.fs / 2), top / (self.fs / 2)],
                                      "bandpass", output="sos")
 
     def _segment(self) -> np.ndarray:

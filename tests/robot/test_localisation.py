@@ -61,6 +61,27 @@ def test_single_source_lateral_within_one_degree(azimuth_deg):
     assert np.sqrt(np.mean((lateral - azimuth_deg) ** 2)) < 1.0
 
 
+@pytest.mark.parametrize("fs", [8000.0, 10000.0, 12000.0])
+def test_the_default_bands_fit_a_lower_sampling_rate(fs):
+    # the default bands are set for 16 kHz; below 12.6 kHz their top edges pass fs/2
+    config = LocaliserConfig(fs=fs)
+    assert config.band_hz == (100.0, 5000.0 * fs / 16000.0)
+    assert config.ild_band_edges_hz[-1] <= fs / 2
+    assert LocaliserConfig(band_hz=(200.0, 3000.0), fs=fs).band_hz == (200.0, 3000.0)
+    # as a simulation gives the expert its rate, and a source at 40 degrees is placed
+    expert = LocalisationExpert.with_options(None, None, fs=fs, frame_s=0.02)
+    n = round(fs * 0.02)
+    rng = np.random.default_rng(0)
+    renderer = BinauralRenderer(1, BinauralConfig(fs=fs, snr_db=20.0), rng.spawn(1)[0])
+    source = make_source("noise", fs, 70.0, rng)
+    position = 1.5 * np.array([[math.cos(math.radians(40)), math.sin(math.radians(40)), 0.0]])
+    mics, rotation = yaw_head_pose(0.0)
+    lateral = [expert.process(renderer.render_frame(source.next_frame(n)[None], position, mics,
+                                                    rotation), 0.0).estimate.lateral
+               for _ in range(20)]
+    assert np.rad2deg([frame[0] for frame in lateral[3:]]) == pytest.approx(40.0, abs=1.0)
+
+
 def test_ild_estimate_agrees_with_the_itd_side():
     frames = run([50], frames=10)
     ild_lateral = np.array([f.estimate.lateral_ild for f in frames[3:]])

@@ -31,6 +31,16 @@ def test_long_term_level_matches_the_requested_level(kind):
     assert abs(_level_db(x) - 72.0) < 1.5
 
 
+@pytest.mark.parametrize("kind", sorted(SOURCE_CLASSES))
+def test_every_class_sounds_at_the_lowest_sampling_rate(kind):
+    # 8 kHz, the lowest rate the sources accept (a band edge at 4 kHz would be Nyquist's).
+    # Within 3 dB: a yelling source soft-clips at a scale set by its own first syllable,
+    # so its level strays from the calibrated one by up to about 2 dB here.
+    source = make_source(kind, 8000.0, 72.0, np.random.default_rng(3))
+    x = source.next_frame(int(20 * 8000))
+    assert np.all(np.isfinite(x)) and abs(_level_db(x) - 72.0) < 3.0
+
+
 def test_level_scales_pressure_by_20_db_per_decade():
     quiet = make_source("talking", FS, 50.0, np.random.default_rng(1)).next_frame(16000)
     loud = make_source("talking", FS, 70.0, np.random.default_rng(1)).next_frame(16000)
