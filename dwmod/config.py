@@ -103,8 +103,9 @@ class ModelConfig:
         (smallest n) at once, as one HTM version does. Ties keep the current focus in
         both.
     tie_tolerance : float
-        With ``selection="max_weight"``, weights within this of the largest are tied for
-        the focus, so the smallest n among them takes it; in [0, 0.02). 0 (default): the
+        With ``selection="max_weight"``, weights within this of the largest and above the
+        threshold are tied for the focus, so the smallest n among them takes it; in
+        [0, 0.02). 0 (default): the
         literal max_j w(o_j), under which a newer incongruent object ties with a
         saturated one only once its own weight is 1.0 in double precision, 21 frames
         (0.42 s) after its incongruence began, and an older incongruent object holds the

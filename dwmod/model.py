@@ -266,7 +266,8 @@ class DynamicWeighting:
         The counts of the environment being left are kept, so coming back to it later
         resumes what was learnt there, and they can be pooled into similar environments
         (``config.pool_similar``). The object slots of the switched runs are emptied: the
-        objects of the new environment are new objects.
+        objects of the new environment are new objects, and the focus is lost (the head
+        keeps its order, as when :meth:`retire` frees the slot in focus).
 
         Parameters
         ----------
@@ -294,6 +295,7 @@ class DynamicWeighting:
         self._incongruent[:, rows] = False
         self._n[:, rows] = 0
         self._was_active[:, rows] = False
+        self.focus[rows] = -1                  # no slot holds an object; the head keeps its order
         if self.config.labelling == "window" and self._one:
             self._forget_window_one(range(self.n_objects) if rows.size else ())
         elif self.config.labelling == "window":
@@ -432,9 +434,12 @@ class DynamicWeighting:
         triggered = best_weight > cfg.threshold
         if cfg.selection == "newest":
             contenders = candidates > cfg.threshold
-        else:  # (x - 0.0 is x: no subtraction for the default tolerance)
-            contenders = candidates >= (best_weight - cfg.tie_tolerance if cfg.tie_tolerance
-                                        else best_weight)
+        elif cfg.tie_tolerance:
+            # tied within the tolerance, and past the threshold (Eq. 10) as the best is
+            contenders = ((candidates >= best_weight - cfg.tie_tolerance)
+                          & (candidates > cfg.threshold))
+        else:
+            contenders = candidates >= best_weight
         # The contender whose state began last (smallest n); ties keep the focus, then
         # go to the lowest slot: the largest -2n + [slot holds the focus] (integers, exact),
         # with non-contenders below every contender.
@@ -463,6 +468,8 @@ class DynamicWeighting:
         if np.minimum.reduce(labels, axis=None) < 0 \
                 or np.logical_or.reduce(labels >= self._sizes, axis=None):
             raise self._label_range_error()
+        if labels.dtype == np.uint64:
+            labels = labels.astype(np.int64)  # (uint64 times the int64 strides is float)
         labels = labels.transpose(1, 2, 0)
         present = present.T.astype(bool, copy=False)
         active = present & active.T.astype(bool, copy=False)
@@ -597,9 +604,11 @@ class DynamicWeighting:
         if cfg.selection == "newest":
             floor = cfg.threshold
             contenders = [c > floor for c in candidates]
+        elif cfg.tie_tolerance:
+            floor, threshold = best_weight - cfg.tie_tolerance, cfg.threshold
+            contenders = [c >= floor and c > threshold for c in candidates]
         else:
-            floor = best_weight - cfg.tie_tolerance if cfg.tie_tolerance else best_weight
-            contenders = [c >= floor for c in candidates]
+            contenders = [c >= best_weight for c in candidates]
         # the contender whose state began last, ties to the focus, then to the lowest slot
         focus = int(self.focus[0])
         rank = [(-2 * n_j if contender else _BELOW_ANY_RANK) + (j == focus)

@@ -90,7 +90,11 @@ class LabelGenerator:
         sound = scenario.audio_index
         self._sound_needs_view = bool(self._needs_view[sound])
         hidden = np.where(self._needs_view, 0, true)                    # out of view
-        self._sizes = np.array([len(m.labels) for m in scenario.modalities], dtype=np.int8)
+        # labels in bytes, the model's vote tally's layout; wider for a modality of more
+        # than 127 labels
+        sizes = [len(m.labels) for m in scenario.modalities]
+        self._label_dtype = np.int8 if max(sizes) <= np.iinfo(np.int8).max else np.int32
+        self._sizes = np.array(sizes, dtype=self._label_dtype)
         # Stored objects first, runs last, (T, J, [M,] B): the layout the model computes in.
         self._sensed_seen = true != 0                                   # (T, J, M)
         # The same for every run: broadcast views, no memory per run.
@@ -109,8 +113,8 @@ class LabelGenerator:
             self._active_hidden = self._active_hidden & on
         # One uniform per (frame, object, modality) and run, from the run's own stream.
         rate_seen, rate_hidden = self._rates_for(true), self._rates_for(hidden)
-        seen = np.empty((B, T, J, M), dtype=np.int8)
-        unseen = np.empty((B, T, J, M), dtype=np.int8) if corrupt_empty else None
+        seen = np.empty((B, T, J, M), dtype=self._label_dtype)
+        unseen = np.empty((B, T, J, M), dtype=self._label_dtype) if corrupt_empty else None
         chunk = 64  # runs whose draws are corrupted together (speed only)
         for start in range(0, B, chunk):
             rows = slice(start, min(start + chunk, B))
@@ -135,8 +139,9 @@ class LabelGenerator:
         return rates[np.arange(J)[:, None], np.arange(M), true].astype(np.float32)
 
     def _corrupt(self, true: np.ndarray, rate: np.ndarray, uniform: np.ndarray) -> np.ndarray:
-        """Eq. (11): labels ``(runs, T, J, M)`` int8 from the true ``(T, J, M)`` and one
-        uniform per draw ``(runs, T, J, M)``."""
+        """Eq. (11): labels ``(runs, T, J, M)`` from the true ``(T, J, M)`` and one uniform
+        per draw ``(runs, T, J, M)`` (int8, or int32 for a modality of more than 127
+        labels)."""
         sizes = self._sizes
         wrong = uniform < rate
         if not self.corrupt_empty:
@@ -146,7 +151,7 @@ class LabelGenerator:
         # (ε = 0 draws are never wrong; dividing them by 1 keeps the arithmetic finite.)
         scaled = uniform / np.where(rate > 0, rate, np.float32(1.0))
         scaled *= (sizes - 1).astype(np.float32)
-        pick = np.minimum(scaled.astype(np.int8), sizes - 2)  # floor, as u / ε < 1
+        pick = np.minimum(scaled.astype(self._label_dtype), sizes - 2)  # floor, as u / ε < 1
         labels = true + wrong * (pick + 1)
         labels -= sizes * (labels >= sizes)  # (true + offset) mod |L|, offset in [1, |L| - 1]
         return labels * self._present[..., None]
@@ -228,7 +233,8 @@ class LabelRun:
     Attributes
     ----------
     focus : np.ndarray
-        Object index the motor order comes from (-1 rest), ``(n_runs, n_frames)``, int8.
+        Object index the motor order comes from (-1 rest), ``(n_runs, n_frames)``, int8
+        (int32 for a scenario of more than 127 objects).
     yaw : np.ndarray
         Head yaw after the frame's movement, radians, ``(n_runs, n_frames)``, float32.
     """
@@ -285,7 +291,9 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
                          f"{(n_runs, T, scenario.n_objects)}, got {np.shape(sound_activity)}")
     if sound_activity is not None:
         sound_activity = np.asarray(sound_activity, dtype=bool)
-    runs = {name: LabelRun(focus=np.empty((n_runs, T), dtype=np.int8),
+    # the focus in bytes, wider for a scenario of more than 127 objects
+    focus_dtype = np.int8 if scenario.n_objects <= np.iinfo(np.int8).max else np.int32
+    runs = {name: LabelRun(focus=np.empty((n_runs, T), dtype=focus_dtype),
                            yaw=np.empty((n_runs, T), dtype=np.float32)) for name in names}
     label_counts = [len(m.labels) for m in scenario.modalities]
     for start in range(0, n_runs, batch_size):

@@ -35,6 +35,12 @@ def obs(labels, azimuth=None, present=None, active=None):
     return Observations(azimuth=azimuth, labels=labels, present=present, active=active)
 
 
+def repeat_runs(observations, n_runs):
+    """One run's observations given to ``n_runs`` runs alike."""
+    return Observations(**{name: np.repeat(getattr(observations, name), n_runs, axis=0)
+                           for name in ("azimuth", "labels", "present", "active")})
+
+
 def run_frames(model, frames):
     return [model.step(o) for o in frames]
 
@@ -159,12 +165,14 @@ def test_a_tie_tolerance_lets_a_newer_incongruent_object_take_a_saturated_focus(
     # A fire among two talkers, incongruent for 30 frames (saturated); then a yeller
     # joins: fire and yeller are incongruent (one object each of three categories among
     # four objects), the yeller newer.
-    def first_turn_to_yeller(tolerance):
-        model = DynamicWeighting(LABELS, 4, strategy="dynamic",
-                                 config=ModelConfig(tie_tolerance=tolerance))
+    def first_turn_to_yeller(tolerance, threshold=0.98, n_runs=1):
+        model = DynamicWeighting(LABELS, 4, n_runs, strategy="dynamic",
+                                 config=ModelConfig(tie_tolerance=tolerance,
+                                                    threshold=threshold))
         objects = [(CRACKLE, 0), (TALK, 0), (TALK, 0), (YELL, 0)]
         for frame in range(80):
-            order = model.step(obs(objects, present=[True, True, True, frame >= 30]))
+            step = obs(objects, present=[True, True, True, frame >= 30])
+            order = model.step(repeat_runs(step, n_runs))
             if frame == 29:
                 assert order.focus[0] == 0 and order.weights[0, 0] == 1.0
             if order.focus[0] == 3:
@@ -173,6 +181,10 @@ def test_a_tie_tolerance_lets_a_newer_incongruent_object_take_a_saturated_focus(
 
     assert first_turn_to_yeller(0.0) == 21    # Eq. (9) is 1.0 in double precision from n = 21
     assert first_turn_to_yeller(1e-3) == 6    # w(6) = 0.99939 is within 1e-3 of 1
+    # a tie is only among weights past the threshold (Eq. 10): w(5) = 0.9955 is within
+    # 0.019 of 1 but below 0.999, w(6) is past it; both steps, one run and a batch
+    for n_runs in (1, 2):
+        assert first_turn_to_yeller(0.019, threshold=0.999, n_runs=n_runs) == 6
     with pytest.raises(ValueError, match=r"tie_tolerance must be a number in \[0, 0.02\)"):
         ModelConfig(tie_tolerance=0.5)
 
@@ -272,6 +284,19 @@ def test_environment_switch_keeps_counts_and_pools_similar_ones():
     assert model.memory[0, 0].sum() == 4 and model.memory[0, 1].sum() == 2
     with pytest.raises(ValueError, match=r"environment must be in \[0, 3\)"):
         model.switch_environment(3)
+
+
+@pytest.mark.parametrize("n_runs", [1, 2])
+def test_an_environment_switch_loses_the_focus_and_the_head_keeps_its_order(n_runs):
+    model = DynamicWeighting(LABELS, 2, n_runs, strategy="binary", n_environments=2)
+    fire = obs([(TALK, 0), (CRACKLE, 0)], azimuth=[0.1, 0.5], present=[0, 1])
+    assert (model.step(repeat_runs(fire, n_runs)).focus == 1).all()
+    model.switch_environment(1)
+    assert (model.focus == -1).all() and (model.motor == 0.5).all()
+    # a new object in slot 0 is a head movement: the focus goes to it from none
+    talker = obs([(TALK, 0), (0, 0)], azimuth=[-2.0, 0.0], present=[1, 0])
+    order = model.step(repeat_runs(talker, n_runs))
+    assert (order.focus == 0).all() and (order.azimuth == -2.0).all()
 
 
 def test_observation_counting_accumulates_frames():

@@ -249,6 +249,24 @@ def test_a_scenario_with_a_third_modality_runs_through_the_loop():
     assert count_moves(run.focus[0]) == 1
 
 
+def test_more_objects_and_labels_than_a_byte_holds_run_through_the_loop():
+    # 130 talkers in a ring and a 130th label: the stored labels and focus are bytes
+    # (int8) up to 127 of them, wider past it
+    labels = [f"sound {k}" for k in range(130)]
+    raw = {
+        "name": "crowd", "n_frames": 30,
+        "modalities": [{"name": "audio", "labels": labels}],
+        "objects": [{"id": k + 1, "azimuth_deg": -179 + 2.5 * k,
+                     "labels": {"audio": [[0, 30, "sound 0" if k < 129 else "sound 129"]]}}
+                    for k in range(130)],
+        "ideal": [[0, 30, 130]],
+    }
+    scenario = parse_scenario(raw, "crowd.yaml")
+    run = simulate(scenario, "binary", run_seeds(0, 2))["binary"]
+    assert (run.focus[:, -1] == 129).all()    # the one rare sound, the 130th object
+    assert run.yaw[0, -1] == pytest.approx(math.radians(-179 + 2.5 * 129), abs=1e-6)
+
+
 @given(st.one_of(st.floats(-50.0, 50.0), st.sampled_from([0.0, -0.0, math.pi, -math.pi, 3 * math.pi,
                                                          math.inf, -math.inf, math.nan])))
 @settings(max_examples=300, deadline=None)
