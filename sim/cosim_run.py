@@ -8,7 +8,8 @@ was logged so far, complete, with ``"interrupted": true`` in ``metrics.json``: t
 runs, and the runs under way up to the frame they had reached):
 
 - ``log_<strategy>.csv``: one row per run and frame (head yaw, motor order, focus, tracks
-  with their labels and weights, ground-truth azimuths, which sources sounded);
+  with their labels and weights, ground-truth azimuths, which sources sounded; a label
+  with a space or a colon in it is percent-encoded, :func:`log_label`);
 - ``metrics.json``: per strategy, head movements (mean, population variance), time on
   target, latency, fire turns within 1 s, localisation error of the attended object before
   and after the head turns to it; the real-time factor; the same scenario at the label
@@ -18,7 +19,7 @@ runs, and the runs under way up to the frame they had reached):
   with the paper's instant turns and once with the robot's neck (its speed and range);
 - ``head_yaw_<strategy>.png`` (run 0: head yaw over the objects' true azimuths),
   ``focus_timeline.png`` (mean focused object over runs, as the paper's Fig. 5);
-- ``audio_<strategy>.wav`` (run 0's ears, 16-bit, left channel first);
+- ``audio_<strategy>.wav`` (run 0's ears, 32-bit float, left channel first);
 - with ``--video``, ``video.mp4`` (run 0 of the first strategy: the camera view beside a
   top-down map).
 """
@@ -38,6 +39,7 @@ import time
 from array import array
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
+from urllib.parse import quote
 
 import numpy as np
 
@@ -101,9 +103,11 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
     triggered = np.zeros(T, dtype=bool)
     true_azimuth = np.full((T, scenario.n_objects), np.nan)
     attended = np.full(T, np.nan)
-    labels = [m.labels for m in scenario.modalities]
+    # the labels as the tracks column writes them: a space or a colon would split a field
+    labels = [[log_label(label) for label in m.labels] for m in scenario.modalities]
     audio_m = scenario.audio_index
     visual_m = scenario.visual_index
+    time_format = f".{time_decimals(scenario.frame_s)}f"
     log = io.StringIO()
     writer = csv.writer(log, lineterminator="\n")
     history: dict[int, tuple] = {}
@@ -129,11 +133,13 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
                 tracks.append(f"{track_id}:{math.degrees(azimuth):.1f}:{int(active)}:"
                               f"{labels[audio_m][a]}:{labels[visual_m][v] if visual_m is not None else ''}"
                               f":{w:.3f}:{obj}")
-            writer.writerow([run, n, f"{n * scenario.frame_s:.2f}", f"{math.degrees(r.head_yaw):.2f}",
-                         f"{math.degrees(r.motor):.2f}", r.focus_slot, r.focus_track, r.focus_object,
-                         int(r.triggered), " ".join(tracks),
-                         *(f"{math.degrees(a):.2f}" if np.isfinite(a) else "" for a in r.true_azimuth),
-                         *(int(e) for e in r.emitting)])
+            writer.writerow([run, n, format(n * scenario.frame_s, time_format),
+                             f"{math.degrees(r.head_yaw):.2f}", f"{math.degrees(r.motor):.2f}",
+                             r.focus_slot, r.focus_track, r.focus_object, int(r.triggered),
+                             " ".join(tracks),
+                             *(f"{math.degrees(a):.2f}" if np.isfinite(a) else ""
+                               for a in r.true_azimuth),
+                             *(int(e) for e in r.emitting)])
             n_done = n + 1
     except KeyboardInterrupt:
         interrupted = True
@@ -148,6 +154,27 @@ def _simulate_run(scenario, config, strategy, run, seed) -> RunResult:
                      {k: (np.frombuffer(f, dtype=np.int32), np.frombuffer(v)) for k, (f, v) in history.items()},
                      wall,
                      interrupted, audio, images)
+
+
+def log_label(label: str) -> str:
+    """A label as the log's tracks column writes it: percent-encoded where it holds a
+    character other than letters, digits and ``_.-~`` (a space or a colon would split
+    the column's fields; ``urllib.parse.unquote`` reads it back)."""
+    return quote(label, safe="")
+
+
+def time_decimals(frame_s: float) -> int:
+    """Decimals that write every frame's time exactly: 2 for 20 ms frames, 3 for 25 ms."""
+    for decimals in range(2, 7):
+        if abs(round(frame_s, decimals) - frame_s) < 1e-9:
+            return decimals
+    return 6
+
+
+def _absolute(source: str) -> str:
+    """A scenario's source as an absolute path when it is a file (else as it is)."""
+    path = Path(source)
+    return str(path.resolve()) if path.is_file() else source
 
 
 # ------------------------------------------------------------------ metrics
@@ -430,10 +457,16 @@ def _validate(args):
     scenario = load_scenario(args.scenario)
     if args.error_rate is not None:
         scenario = scenario.with_error_rate(args.error_rate)
-    if args.camera_every is None:
-        from sim.scene import resolve_scene
+    from sim.scene import resolve_scene
+    from sim.world import check_physical
 
-        args.camera_every = resolve_scene(scenario)[0].camera_every
+    spec = resolve_scene(scenario)[0]
+    check_physical(scenario, spec)   # what the robot cannot do, before any run starts
+    if args.camera_every is None:
+        args.camera_every = spec.camera_every
+    if args.video and scenario.visual_index is None:
+        raise InputError("command line", "--video", f"{scenario.source} has no visual modality: "
+                         "without a visual expert the loop draws no camera images to show")
     check_writable(args.out, files=_products(args.out))
     from sim.cosim import _one_rate
 
@@ -473,7 +506,8 @@ def _process_pool(workers: int, stop=None) -> futures.ProcessPoolExecutor:
 def _collect(pending: list, results: list, bar, stop) -> None:
     """Append the results of the runs as they finish. On Ctrl-C or SIGTERM, the queued
     runs are cancelled, and the runs under way, told to ``stop``, give what they logged so
-    far; then the interruption goes on."""
+    far; then the interruption goes on. When a run fails, the others are cancelled or
+    stopped likewise and its error goes on."""
     collected = set()
     try:
         for future in futures.as_completed(pending):
@@ -489,6 +523,13 @@ def _collect(pending: list, results: list, bar, stop) -> None:
                 result = future.result()
                 if result.yaw.size:         # a run stopped before its first frame: nothing
                     results.append(result)
+        raise
+    except BaseException:
+        # a run failed: the queued runs are not started, the runs under way end at their
+        # next frame, and the error goes on (nothing is written)
+        stop.set()
+        for future in pending:
+            future.cancel()
         raise
 
 
@@ -617,7 +658,9 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
     error_rate = scenario.single_error_rate()
     metrics = {
         "dwmod_version": __version__,
-        "scenario": scenario.name, "scenario_file": scenario.source, "runs": args.runs,
+        # the file's absolute path, so that dwmod fire-turns finds it from anywhere
+        "scenario": scenario.name, "scenario_file": _absolute(scenario.source),
+        "runs": args.runs,
         "label_runs": len(activity) if twin else 0,
         "seed": args.seed, "camera_every": args.camera_every,
         # --error-rate, else the scenario's own (one ε, or "per label")

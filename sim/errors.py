@@ -23,3 +23,8 @@ class InputError(ValueError):
         self.field = field
         self.problem = problem
         super().__init__(f"{self.source}: {field}: {problem}")
+
+    def __reduce__(self):
+        # rebuilt from its three parts, so that it crosses to the main process from a
+        # worker process as itself
+        return type(self), (self.source, self.field, self.problem)

@@ -24,6 +24,10 @@ frame ``f``), it reads:
   its image) on one frame of the first second: with two, the fire's category holds two
   objects and need not be rare.
 
+Runs cut short by an interruption are left out, as ``metrics.json`` leaves them out. A
+fire present from the first frame counts from frame 0, with nothing on the frame before
+it to read (**head on** empty, not **saturated**).
+
 It prints, per strategy, the counts behind ``docs/closed-loop.md``'s reading of the
 misses, and with ``--list`` one line per ignition; ``--csv FILE`` writes those lines.
 """
@@ -105,7 +109,9 @@ def read_log(path: Path, object_ids: list[int]) -> dict[int, _Run]:
             r.focus_object.append(int(row[at["focus_object"]]))
             frame_tracks = []
             for item in row[at[tracks_column]].split():
-                parts = item.split(":")
+                parts = item.split(":")       # id:azimuth:active:audio:visual:weight:object
+                if len(parts) != 7:
+                    raise ValueError(f"track {item!r} has {len(parts)} fields, not 7")
                 frame_tracks.append((int(parts[0]), float(parts[5]), int(parts[6])))
             r.tracks.append(frame_tracks)
             r.true.append([math.radians(float(row[c])) if row[c] else math.nan for c in truth])
@@ -124,11 +130,13 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
     out = []
     for run, r in sorted(runs.items()):
         T = len(r.yaw)
+        if T < scenario.n_frames:
+            continue       # cut short by an interruption: metrics.json leaves it out too
         yaw, true = np.array(r.yaw), np.array(r.true).reshape(T, len(ids))
         focus_object = np.array(r.focus_object)
         for k in fire_objects(scenario):
             onset = scenario.objects[k].present[0]
-            if not 0 < onset < T:
+            if not onset < T:
                 continue
             on_it = facing(scenario, yaw, true, np.full(T, k))
             end = min(onset + second + 1, T)            # as metrics.json counts it
@@ -143,12 +151,13 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
             at_1s = min(onset + second, T - 1)
             held = focus_object[at_1s]
             where = (f"o{held}" if held > 0 else "none" if r.focus_track[at_1s] >= 0 else "-")
-            before = onset - 1
+            before = onset - 1              # none for a fire burning from the first frame
             near = [f"o{ids[j]}" for j in range(len(ids))
-                    if j != k and np.isfinite(true[before, j])
+                    if before >= 0 and j != k and np.isfinite(true[before, j])
                     and math.cos(yaw[before] - true[before, j]) >= math.cos(HEAD_ON_TOLERANCE)]
-            weights = {t: w for t, w, _ in r.tracks[before]}
-            saturated = weights.get(r.focus_track[before], -math.inf) >= SATURATED_WEIGHT
+            weights = {t: w for t, w, _ in r.tracks[before]} if before >= 0 else {}
+            saturated = (before >= 0 and
+                         weights.get(r.focus_track[before], -math.inf) >= SATURATED_WEIGHT)
             split = max((sum(1 for _, w, obj in r.tracks[n] if obj == ids[k] and math.isfinite(w))
                          for n in range(onset, end)), default=0)
             out.append(FireTurn(
@@ -225,7 +234,7 @@ def register(subparsers) -> None:
 
 
 def _scenario(folder: Path, given: str | None):
-    from sim.scenario import bundled_scenario_names, load_scenario
+    from sim.scenario import bundled_scenario_names, bundled_scenario_path, load_scenario
 
     if given is not None:
         return load_scenario(given)
@@ -240,7 +249,9 @@ def _scenario(folder: Path, given: str | None):
         raise InputError(str(metrics_path), "scenario_file", f"cannot be read: {error}") from None
     if Path(source).is_file():
         return load_scenario(source)
-    if name in bundled_scenario_names():
+    # a bundled scenario's file, from another installation: this one's, if it is the same file
+    if name in bundled_scenario_names() and \
+            Path(source).name == bundled_scenario_path(name).name:
         return load_scenario(name)
     raise InputError(str(metrics_path), "scenario_file", f"{source} is not found from here; "
                      "give --scenario")

@@ -90,10 +90,11 @@ def write_video(path, scenario: Scenario, run) -> None:
     frames = [n for n, _ in run.images]
     images = [rgb for _, rgb in run.images]
     step = max(1, int(round(1.0 / (_FPS * scenario.frame_s))))
+    fps = 1.0 / (step * scenario.frame_s)   # real time: 25 frames a second at 20 ms frames
     h, w = images[0].shape[:2]
     cam_h, cam_w = h * _CAMERA_SCALE, w * _CAMERA_SCALE
     height = max(_MAP_PX, cam_h)
-    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), _FPS,
+    writer = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*"mp4v"), fps,
                              (cam_w + _MAP_PX, height))
     if not writer.isOpened():
         raise RuntimeError(f"OpenCV cannot write an MP4 file at {path}")

@@ -142,7 +142,7 @@ class _SceneBody:
 
 
 
-def _check_physical(scenario: Scenario, spec: scene.WorldSpec | None) -> None:
+def check_physical(scenario: Scenario, spec: scene.WorldSpec | None) -> None:
     """Refuse, naming the scenario's field, what the label level takes and the robot
     cannot do: a head faster than the neck's velocity limit, and (``spec``: the camera
     the world would build) a field of view other than the camera's."""
@@ -212,7 +212,7 @@ class World:
                  camera: CameraIntrinsics | None = None):
         self.scenario = scenario
         self.spec, specs = scene.resolve_scene(scenario)
-        _check_physical(scenario, self.spec if camera is None else None)
+        check_physical(scenario, self.spec if camera is None else None)
         self.frame_s = scenario.frame_s
         self.physics_substeps = self.spec.physics_substeps
         self.physics_dt = self.frame_s / self.physics_substeps

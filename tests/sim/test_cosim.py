@@ -424,6 +424,26 @@ def test_a_rerun_into_the_same_folder_leaves_none_of_the_earlier_runs_files(tmp_
     assert notes.read_text() == "mine"
 
 
+@pytest.mark.parametrize("frame_s, fps", [(0.02, 25.0), (0.025, 20.0)])
+def test_the_video_plays_in_real_time_whatever_the_frame_length(tmp_path, frame_s, fps):
+    import cv2
+
+    from sim.video import write_video
+
+    scenario = parse_scenario(dict(SHORT, frame_s=frame_s), "short.yaml")
+    T = scenario.n_frames
+    run = SimpleNamespace(yaw=np.zeros(T), motor=np.zeros(T), focus_object=np.zeros(T, int),
+                          true_azimuth=np.full((T, 2), 0.5),
+                          images=[(0, np.zeros((120, 160, 3), np.uint8))])
+    write_video(tmp_path / "v.mp4", scenario, run)
+    video = cv2.VideoCapture(str(tmp_path / "v.mp4"))
+    try:
+        assert video.get(cv2.CAP_PROP_FPS) == pytest.approx(fps)
+        assert video.get(cv2.CAP_PROP_FRAME_COUNT) / fps == pytest.approx(T * frame_s)
+    finally:
+        video.release()
+
+
 def test_the_video_map_is_oriented_as_the_render_map():
     """+x (forward at rest) to the right and +y (left) up, as ``dwmod render`` draws it."""
     from sim.video import _point
@@ -604,6 +624,39 @@ def test_the_scenario_sets_the_camera_rate_unless_told_otherwise(tmp_path, capsy
 def test_bad_command_line_fails_before_any_work(tmp_path, short_file, capsys, args, field):
     assert cosim(tmp_path, short_file, *args) == 2
     assert field in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.parametrize("workers", ["1", "2"])
+def test_what_the_robot_cannot_do_is_refused_before_any_run(tmp_path, capsys, workers):
+    fast = dict(SHORT, head={"max_speed_deg_s": 1000})
+    path = tmp_path / "fast.yaml"
+    path.write_text(yaml.safe_dump(fast))
+    assert cosim(tmp_path, path, "--runs", "2", "--workers", workers) == 2
+    assert f"{path}: head.max_speed_deg_s: 1000°/s is faster than" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_error_made_in_a_worker_process_reaches_the_main_process_whole():
+    import pickle
+
+    from sim.errors import InputError
+
+    error = pickle.loads(pickle.dumps(InputError("a.yaml", "objects[1].azimuth_deg", "bad")))
+    assert (error.source, error.field, error.problem) == ("a.yaml", "objects[1].azimuth_deg", "bad")
+    assert str(error) == "a.yaml: objects[1].azimuth_deg: bad"
+
+
+def test_a_video_of_a_scenario_without_a_visual_modality_is_refused(tmp_path, capsys):
+    deaf = copy.deepcopy(SHORT)
+    deaf["modalities"] = deaf["modalities"][:1]
+    deaf["error_rates"] = {"audio": 0.0}
+    for obj in deaf["objects"]:
+        del obj["labels"]["visual"]
+    path = tmp_path / "blind.yaml"
+    path.write_text(yaml.safe_dump(deaf))
+    assert cosim(tmp_path, path, "--video") == 2
+    assert f"--video: {path} has no visual modality" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
 
 

@@ -1,5 +1,6 @@
 """``dwmod fire-turns``: the reading of each fire turn from a co-simulation's log."""
 
+import copy
 import csv
 import io
 import json
@@ -8,6 +9,7 @@ import pytest
 import yaml
 
 from sim.cli import main
+from sim.cosim_run import log_label, time_decimals
 from sim.fire_turns import fire_turns, read_log
 from sim.scenario import parse_scenario
 
@@ -75,10 +77,43 @@ def test_each_reading_of_a_turn(tmp_path):
     assert not hit.saturated and hit.fire_objects == 1
 
 
+def test_a_fire_from_the_first_frame_counts_and_a_run_cut_short_does_not(tmp_path):
+    early = copy.deepcopy(FIRE)
+    fire = early["objects"][1]
+    fire["present"] = [0, 120]
+    fire["labels"] = {"audio": [[0, 120, "crackling"]], "visual": [[0, 120, "fire"]]}
+    early["ideal"] = [[0, 120, 2]]
+    scenario = parse_scenario(early, "early.yaml")
+    rows = [log_row(0, n, -100.0 if n >= 20 else 0.0, 3, 2, [(3, "0.990", 2)]) for n in range(120)]
+    rows += [log_row(1, n, 0.0, -1, 0, []) for n in range(60)]     # interrupted at 1.2 s
+    for row in rows:
+        row[11] = "-100.00"
+    write_log(tmp_path / "log_dynamic.csv", rows)
+    turns = fire_turns(scenario, "dynamic", read_log(tmp_path / "log_dynamic.csv", [1, 2]))
+    assert len(turns) == 1
+    turn, = turns
+    assert (turn.run, turn.in_time, turn.faced_s) == (0, True, 0.4)
+    assert turn.head_on == "" and not turn.saturated
+
+
+def test_labels_are_written_so_that_the_tracks_column_splits_into_its_fields():
+    assert [log_label(label) for label in ("talking", "none", "yelling loud", "a:b")] == \
+        ["talking", "none", "yelling%20loud", "a%3Ab"]
+
+
+def test_the_logs_time_column_writes_every_frames_time_exactly():
+    assert [time_decimals(frame_s) for frame_s in (0.02, 0.025, 0.01, 0.0125, 0.1)] == \
+        [2, 3, 2, 4, 2]
+
+
 @pytest.fixture
 def cosim_folder(tmp_path):
+    # a label with a space in it, which the log must keep within its track's field
+    spaced = copy.deepcopy(FIRE)
+    spaced["modalities"][0]["labels"][0] = "small talk"
+    spaced["objects"][0]["labels"]["audio"][0][2] = "small talk"
     path = tmp_path / "fire.yaml"
-    path.write_text(yaml.safe_dump(FIRE))
+    path.write_text(yaml.safe_dump(spaced))
     out = tmp_path / "out"
     assert main(["cosim", str(path), "--runs", "3", "--strategy", "dynamic,reflex",
                  "--camera-every", "5", "--label-runs", "1", "--out", str(out)]) == 0
@@ -88,7 +123,9 @@ def cosim_folder(tmp_path):
 def test_the_turns_in_time_are_those_metrics_json_counts(cosim_folder, tmp_path, capsys,
                                                            monkeypatch):
     capsys.readouterr()
-    monkeypatch.chdir(tmp_path)         # the scenario file as metrics.json names it
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)        # metrics.json names the scenario's file in full
     table = tmp_path / "turns" / "turns.csv"
     assert main(["fire-turns", str(cosim_folder), "--list", "--csv", str(table)]) == 0
     printed = capsys.readouterr().out
@@ -101,6 +138,15 @@ def test_the_turns_in_time_are_those_metrics_json_counts(cosim_folder, tmp_path,
         assert in_time == round(stats["fire_turn_within_1s_rate"] * stats["fire_ignitions"])
         assert f"{name}: the fire faced within 1 s of its ignition in {in_time} of 3" in printed
     assert "two or more objects followed the fire" in printed
+
+
+def test_a_scenario_file_that_is_gone_is_named_not_replaced_by_a_bundled_namesake(tmp_path,
+                                                                                 capsys):
+    (tmp_path / "metrics.json").write_text(json.dumps(
+        {"scenario": "fire", "scenario_file": str(tmp_path / "my_fire.yaml")}))
+    write_log(tmp_path / "log_dynamic.csv", [])
+    assert main(["fire-turns", str(tmp_path)]) == 2
+    assert "my_fire.yaml is not found from here; give --scenario" in capsys.readouterr().err
 
 
 def test_bad_input_is_named(tmp_path, capsys):

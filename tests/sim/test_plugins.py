@@ -93,3 +93,48 @@ def test_a_plugin_that_is_not_python_is_refused(tmp_path, capsys, registry):
     assert main(["reproduce", "--plugin", str(tmp_path / "slow.txt"), "--runs", "2",
                  "--out", str(tmp_path / "out")]) == 2
     assert f"--plugin: {tmp_path / 'slow.txt'}: not a .py file" in capsys.readouterr().err
+
+
+FAILING = """\
+import os
+
+from dwmod import STRATEGIES, dynamic_weight
+from dwmod.weights import Strategy
+
+
+class Failing(Strategy):
+    name = "failing"
+
+    def weights(self, inputs):
+        raise RuntimeError("a strategy that fails")
+
+
+class Counted(Strategy):
+    name = "counted"
+
+    def __init__(self):
+        with open(os.environ["DWMOD_TEST_STARTED"], "a") as started:
+            started.write("a run\\n")
+
+    def weights(self, inputs):
+        return dynamic_weight(inputs.n, inputs.incongruent)
+
+
+STRATEGIES["failing"] = Failing
+STRATEGIES["counted"] = Counted
+"""
+
+
+def test_a_failing_run_stops_the_others_and_writes_nothing(tmp_path, registry, monkeypatch):
+    # the failing strategy's runs are queued first: once one fails, no run of the
+    # counted strategy starts, and the error goes on with nothing written
+    (tmp_path / "failing.py").write_text(FAILING)
+    (tmp_path / "talker.yaml").write_text(yaml.safe_dump(TALKER))
+    started = tmp_path / "started.txt"
+    monkeypatch.setenv("DWMOD_TEST_STARTED", str(started))
+    with pytest.raises(RuntimeError, match="a strategy that fails"):
+        main(["cosim", str(tmp_path / "talker.yaml"), "--plugin", str(tmp_path / "failing.py"),
+              "--strategy", "failing,counted", "--runs", "6", "--workers", "2",
+              "--camera-every", "5", "--out", str(tmp_path / "out")])
+    assert not started.exists()
+    assert not (tmp_path / "out").exists()
