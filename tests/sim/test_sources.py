@@ -37,7 +37,7 @@ def test_every_class_sounds_at_the_lowest_sampling_rate(kind):
     # Within 3 dB: a yelling source soft-clips at a scale set by its own first syllable,
     # so its level strays from the calibrated one by up to about 2 dB here.
     source = make_source(kind, 8000.0, 72.0, np.random.default_rng(3))
-    x = source.next_frame(int(20 * 8000))
+    x = source.next_frame(20 * 8000)
     assert np.all(np.isfinite(x)) and abs(_level_db(x) - 72.0) < 3.0
 
 
