@@ -45,15 +45,17 @@ Definitions
   so a talker is *found* in a pause when the track it left is within 30 degrees, and a
   talker not heard yet is missed.
 - *Front/back confusion*: at the end of the run, the source's track is nearer the mirror
-  image of the source about the head's interaural axis than the source itself. Sources
-  within 10 degrees of the axis (mirror within 20 degrees) are left out. A track that no
+  image of the source about the head's interaural axis than the source itself. Each
+  source's track is found one to one (the assignment of least total distance to the
+  sources or their mirror images), within 30 degrees; a source with none is missed, not
+  scored, and no source is scored on another's track. Sources within 10 degrees of the
+  axis (mirror within 20 degrees) are left out. A track that no
   turn has settled reports the candidate in front of the head, so with a still head every
   source behind is confused and every source in front is not: the still-head figure is
   the share of the sweep's sources behind the head (about half), not chance. Each cell
   gives how many sources it scored (``n``), and ``localisation.json`` the 95 % Wilson
   interval of its rate.
-- *Settled*: the share of the scored sources whose track (the one nearest the source or
-  its mirror image) a turn has settled (:attr:`robot.localisation.Track.front_back_resolved`);
+- *Settled*: the share of the scored sources whose track a turn has settled (:attr:`robot.localisation.Track.front_back_resolved`);
   *wrong*: of those, the share settled on the mirror image's side. A wrong side
   is either a settled track's wrong decision or an unsettled track's candidate in front
   of a source behind the head; the two columns tell them apart (none is settled with a
@@ -348,18 +350,22 @@ def run_trial(trial: Trial, rng: np.random.Generator, *,
         for track in frame.tracks:
             if not (np.abs(bm.wrap_angle(track.azimuth_world - places)) <= MATCH_RADIUS).any():
                 false_tracks += 1
-        for azimuth in azimuths:
-            if abs(abs(_lateral(azimuth, yaw)) - np.pi / 2) < AXIS_MARGIN:
-                continue
-            scored += 1
-            mirror = bm.mirror_azimuth(azimuth, yaw)
-            if frame.tracks:
-                estimates = np.array([tr.azimuth_world for tr in frame.tracks])
-                k = int(np.argmin(np.minimum(np.abs(bm.wrap_angle(estimates - azimuth)),
-                                             np.abs(bm.wrap_angle(estimates - mirror)))))
-                nearest = estimates[k]
-                confused = (abs(bm.wrap_angle(nearest - mirror))
-                            < abs(bm.wrap_angle(nearest - azimuth)))
+        # each source's track: one each, within MATCH_RADIUS of the source or its mirror
+        # image (a source without one is missed, not scored: it has no side to be on)
+        scorable = [a for a in azimuths
+                    if abs(abs(_lateral(a, yaw)) - np.pi / 2) >= AXIS_MARGIN]
+        if scorable and frame.tracks:
+            sources = np.array(scorable)
+            mirrors = bm.mirror_azimuth(sources, yaw)
+            estimates = np.array([tr.azimuth_world for tr in frame.tracks])
+            to_source = np.abs(bm.wrap_angle(estimates[:, None] - sources[None, :]))
+            to_mirror = np.abs(bm.wrap_angle(estimates[:, None] - mirrors[None, :]))
+            cost = np.minimum(to_source, to_mirror)
+            for k, j in zip(*linear_sum_assignment(cost)):
+                if cost[k, j] > MATCH_RADIUS:
+                    continue
+                scored += 1
+                confused = bool(to_mirror[k, j] < to_source[k, j])
                 confusions += confused
                 if frame.tracks[k].front_back_resolved:
                     settled += 1
@@ -732,7 +738,8 @@ def format_table(rows: list[dict]) -> str:
         "found: the track matched to each source in every frame from 0.5 s, pauses included "
         "(the tracker keeps a track through a pause); a source is found when a track is within "
         "30°. front/back: tracks nearer the source's mirror image than the source at the end "
-        "of the run, of n sources (with a still head, the share behind it); settled: the share "
+        "of the run, of n sources with a track within 30° of them or their image, one each "
+        "(with a still head, the share behind it); settled: the share "
         "of them whose track a turn has settled, wrong: of those, the share on the wrong side "
         "(the other wrong sides are unsettled tracks of sources behind). false/run: tracks 30° "
         "from every source and mirror image at the end of a run. synthesis: the head the ear "

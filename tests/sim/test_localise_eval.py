@@ -37,6 +37,40 @@ def test_a_still_head_settles_no_side_and_reports_a_source_behind_on_the_wrong_o
     assert result["confusions"] == 1    # the unsettled track's candidate in front
 
 
+@pytest.mark.parametrize("sources_deg, tracks_deg, scored, confusions", [
+    ([150.0], [], 0, 0),                   # no track: missed, not scored
+    ([150.0], [150.0], 1, 0),
+    ([150.0], [30.0], 1, 1),               # its mirror image through the axis
+    ([150.0, 60.0], [60.0], 1, 0),         # the source behind is not scored on the other's
+    ([150.0, 60.0], [150.0, 60.0], 2, 0),
+    ([150.0, 60.0], [100.0], 1, 1),        # 20° from 60°'s image (120°), 50° from 150°'s
+    ([150.0, 60.0], [-60.0], 0, 0),        # a false track, far from both and their images
+])
+def test_each_source_is_scored_on_its_own_track(monkeypatch, sources_deg, tracks_deg, scored,
+                                                confusions):
+    from robot.localisation import FrameEstimate, LocalisationFrame, Track
+
+    class Tracks:
+        """An expert that reports the tracks given, settled, every frame."""
+
+        @classmethod
+        def with_options(cls, *args, **kwargs):
+            return cls()
+
+        def process(self, ears, yaw):
+            tracks = tuple(Track(k + 1, np.deg2rad(a), 1e-4, 0.0, True, True, 1.0, 0.0)
+                           for k, a in enumerate(tracks_deg))
+            empty = np.zeros(0)
+            return LocalisationFrame(tracks, FrameEstimate(empty, empty, empty, np.zeros(4),
+                                                           np.nan, 60.0))
+
+    monkeypatch.setattr(localise_eval, "LocalisationExpert", Tracks)
+    trial = localise_eval.Trial(tuple(np.deg2rad(sources_deg)), 20.0, 0, 0.2)
+    result = localise_eval.run_trial(trial, np.random.default_rng(0))
+    assert (result["scored"], result["confusions"]) == (scored, confusions)
+    assert result["settled"] == scored and result["settled_wrong"] == confusions
+
+
 def test_the_noise_alone_is_scored_for_its_false_tracks():
     # every track the diffuse noise alone gives is a false one; nothing else is scored
     result = localise_eval.run_trial(localise_eval.Trial((), 20.0, 0, 0.8),
