@@ -303,7 +303,16 @@ class TrackerConfig:
         that error changes, as if the source moved. Each track fits ``cos(e)`` (its cone
         scale) from the measurements of head turns (:meth:`AzimuthTracker._fit_cone`),
         within ``[cos(max_elevation), 1]``; until a turn shows it, a track is taken in the
-        ears' plane. 0 assumes every source there.
+        ears' plane. 0 assumes every source there. The fit is a still source's: a source
+        that moves while the head keeps still after a turn changes its lateral angle as an
+        elevation would, and the fit reads it so (a broadband source moving at 30°/s after
+        a 20° turn: the fit at the 35° bound within 0.6 s and the track up to 10° behind
+        the source, against 1.4° with the fit off). Two guards keep such motion out of
+        the fit: measurements only while the head turns, or only while the track's rate
+        is below 3-10°/s. Both lose the source below the ears that the head turns to
+        (a fire on the floor), whose apparent motion mid-turn is what the fit explains,
+        and its earlier measurements with the head still, which fix one combination of
+        the fit, so neither is used.
     elevation_memory_s : float
         Time constant of that fit's forgetting, seconds of updates.
     birth_min_peak : float
