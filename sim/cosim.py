@@ -4,7 +4,10 @@ and eyes.
 One call of :meth:`CoSimulation.step` is one 20 ms frame, and reads top to bottom as the
 data flows, one object per stage:
 
-1. **world** — physics substeps; bodies move, appear, disappear (:class:`sim.world.World`);
+1. **world** — physics substeps; bodies move, appear, disappear (:class:`sim.world.World`).
+   Frame ``n`` reads the world stepped to frame ``n + 1``, its state at the frame's end:
+   a body is there a frame before its labels begin, and on the scenario's last frame,
+   past its end, no body is (the logs' last row has no tracks);
 2. **ears** — each sounding object's source emits a frame, rendered at the two
    microphones from their PyBullet poses (:class:`sim.binaural.BinauralRenderer`);
 3. **localisation** — GCC-PHAT/ILD cues and Kalman tracks in world azimuth
