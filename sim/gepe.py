@@ -68,7 +68,9 @@ class LabelGenerator:
     corrupt_empty : bool
         Whether the experts also err when their true output is the empty label (an
         out-of-view object, a silent one). Default False: an expert with no input reports
-        nothing, and Eq. (11) applies to the labels it does produce.
+        nothing, and Eq. (11) applies to the labels it does produce. With True, a label
+        an expert makes up for no input is reported as one it sensed (``sensed``), as the
+        model cannot tell it from a real one.
     sound_activity : np.ndarray of bool, optional
         Whether each object's sound is on, ``(n_frames, n_objects, n_runs)``: the sound
         activity whose onsets the reflex strategy reacts to (``Observations.active``).
@@ -183,6 +185,8 @@ class LabelGenerator:
         else:
             labels = np.where(hide, self._labels_hidden[n], self._labels_seen[n])
         sensed = self._sensed_seen[n][..., None] & ~hide
+        if self.corrupt_empty:
+            sensed = sensed | (labels != 0)    # a made-up label looks sensed to the model
         active = (np.where(hidden, self._active_hidden[n], self._active_seen[n])
                   if self._sound_needs_view else self._active_seen[n])
         return Observations(azimuth=self._azimuth.T, labels=labels.transpose(2, 0, 1),

@@ -70,8 +70,19 @@ def test_out_of_view_and_silent_labels_are_not_corrupted_by_default():
     assert (labels[:, :, 1, 1] == 0).all()          # o2 never in view
     assert (labels[:10, :, 1, :] == 0).all()        # o2 absent before frame 10
     hallucinating = LabelGenerator(scenario, run_seeds(2, 200), corrupt_empty=True)
-    labels = np.stack([hallucinating.observe(n, np.zeros(200)).labels for n in range(10, 50)])
+    frames = [hallucinating.observe(n, np.zeros(200)) for n in range(10, 50)]
+    labels = np.stack([frame.labels for frame in frames])
     assert 0.4 < np.mean(labels[:, :, 1, 1] != 0) < 0.6
+    # a made-up label reaches the model as a sensed one (its label vote takes it)
+    sensed = np.stack([frame.sensed for frame in frames])
+    np.testing.assert_array_equal(sensed[:, :, 1, 1], labels[:, :, 1, 1] != 0)
+
+
+def test_labels_made_up_for_no_input_change_the_runs(fire):
+    seeds = run_seeds(0, 20)
+    plain = simulate(fire, "dynamic", seeds)["dynamic"]
+    made_up = simulate(fire, "dynamic", seeds, corrupt_empty=True)["dynamic"]
+    assert not np.array_equal(plain.focus, made_up.focus)
 
 
 def test_results_do_not_depend_on_the_batch_size(fire):
