@@ -69,8 +69,11 @@ class ModelConfig:
         "resting state 0" of the paper's Fig. 5 suggests.
     labelling : {"window", "frame"}
         How noisy per-frame labels become an object's category. ``"window"`` (default):
-        per modality, the most frequent label over the last ``window_frames`` frames the
-        object was present (HTM likewise averages classifier outputs over 10 frames).
+        per modality, the most frequent label the expert gave over the last
+        ``window_frames`` frames (frames the object was absent, or the expert had no
+        input for it, give no vote; a window whose expert has no input now starts afresh
+        when the input comes back). HTM likewise averages classifier outputs over 10
+        frames.
         ``"frame"``: the category is the frame's labels (a_j, v_j) as the generator of
         §IV-A gives them, the literal reading. At ε = 40 % both labels of an object are
         right on only 36 % of frames, so with three or four objects some category changes
