@@ -188,6 +188,14 @@ def facing(scenario: Scenario, yaw: np.ndarray, true_azimuth: np.ndarray, target
         return np.cos(yaw - goal) >= math.cos(tolerance)
 
 
+def facing_turned(scenario: Scenario, result: RunResult, k: int) -> np.ndarray:
+    """Whether the head faces object ``k`` with its motor order aimed at it too, ``(T,)``:
+    a head that passes the object on a turn to somewhere else does not face it."""
+    target = np.full(result.yaw.size, k)
+    return (facing(scenario, result.yaw, result.true_azimuth, target)
+            & facing(scenario, result.motor, result.true_azimuth, target))
+
+
 def fire_objects(scenario: Scenario) -> list[int]:
     """Indices of the objects that carry the ``fire`` label in some modality: the fire
     turns of ``metrics.json`` are counted from each one's first frame of presence."""
@@ -211,10 +219,9 @@ def run_metrics(scenario: Scenario, result: RunResult) -> dict:
     fire_turns = []
     for k in fire_objects(scenario):
         onset = scenario.objects[k].present[0]
-        window = slice(onset, min(onset + int(round(1.0 / scenario.frame_s)) + 1, T))
+        window = slice(onset, min(onset + round(1.0 / scenario.frame_s) + 1, T))
         if onset < T:
-            target = np.full(T, k)
-            fire_turns.append(bool(facing(scenario, result.yaw, result.true_azimuth, target)[window].any()))
+            fire_turns.append(bool(facing_turned(scenario, result, k)[window].any()))
     before, after = attended_errors(scenario, result)
     moves, focus_changes = _moves(result, scenario.rest_azimuth)
     return {"moves": moves, "focus_changes": focus_changes,
@@ -766,8 +773,8 @@ def format_table(metrics: dict, elapsed: float) -> str:
                      "its joint range")
     lines.append(f"moves: turns of the motor order by more than "
                  f"{metrics['facing_tolerance_deg']:.0f}°; variance: population; facing: "
-                 f"within {metrics['facing_tolerance_deg']:.0f}°; errors: localisation of the "
-                 "attended object before / after the turn to it")
+                 f"within {metrics['facing_tolerance_deg']:.0f}° (fire<1s: the order too); "
+                 "errors: localisation of the attended object before / after the turn to it")
     lines.append(f"real-time factor {f(metrics['realtime_factor'], '.1f')}× per run; "
                  f"wall time {elapsed:.0f} s")
     return "\n".join(lines)

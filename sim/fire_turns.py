@@ -5,8 +5,9 @@ For every run of every strategy logged in ``DIR`` (``log_<strategy>.csv``) and e
 object that carries the ``fire`` label, from its first frame of presence (the ignition,
 frame ``f``), it reads:
 
-- **in time**: the head faced the fire (its yaw within 10° of the fire's true azimuth,
-  as ``metrics.json``'s ``fire_turn_within_1s_rate`` counts it) on a frame from ``f`` to
+- **in time**: the head faced the fire (its yaw and its motor order within 10° of the
+  fire's true azimuth: a head passing the fire on a turn elsewhere does not face it; as
+  ``metrics.json``'s ``fire_turn_within_1s_rate`` counts it) on a frame from ``f`` to
   ``f + 1 s``;
 - **faced**: when the head first faced it, s after the ignition (empty: never);
 - **focus**: when the model's focus first went to a track that follows the fire or its
@@ -71,6 +72,7 @@ class FireTurn:
 @dataclass
 class _Run:
     yaw: list
+    motor: list
     focus_track: list
     focus_object: list
     tracks: list                # per frame: [(track id, weight, object id)]
@@ -91,7 +93,7 @@ def read_log(path: Path, object_ids: list[int]) -> dict[int, _Run]:
         raise InputError(str(path), "(file)", f"cannot be read: {error}") from None
     rows = csv.reader(io.StringIO(text))
     header = next(rows, None)
-    wanted = ["run", "head_yaw_deg", "focus_track", "focus_object",
+    wanted = ["run", "head_yaw_deg", "motor_deg", "focus_track", "focus_object",
               *(f"true_azimuth_o{i}_deg" for i in object_ids)]
     tracks_column = next((c for c in header or () if c.startswith("tracks")), None)
     missing = [c for c in wanted if c not in (header or ())]
@@ -103,8 +105,9 @@ def read_log(path: Path, object_ids: list[int]) -> dict[int, _Run]:
     runs: dict[int, _Run] = {}
     for line, row in enumerate(rows, start=2):
         try:
-            r = runs.setdefault(int(row[at["run"]]), _Run([], [], [], [], []))
+            r = runs.setdefault(int(row[at["run"]]), _Run([], [], [], [], [], []))
             r.yaw.append(math.radians(float(row[at["head_yaw_deg"]])))
+            r.motor.append(math.radians(float(row[at["motor_deg"]])))
             r.focus_track.append(int(row[at["focus_track"]]))
             r.focus_object.append(int(row[at["focus_object"]]))
             frame_tracks = []
@@ -138,7 +141,10 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
             onset = scenario.objects[k].present[0]
             if not onset < T:
                 continue
-            on_it = facing(scenario, yaw, true, np.full(T, k))
+            # the head on the fire with its order aimed at it (as metrics.json counts it)
+            target = np.full(T, k)
+            on_it = (facing(scenario, yaw, true, target)
+                     & facing(scenario, np.array(r.motor), true, target))
             end = min(onset + second + 1, T)            # as metrics.json counts it
             faced = onset + np.flatnonzero(on_it[onset:])
             faced_at = int(faced[0]) if faced.size else None

@@ -882,3 +882,24 @@ def test_the_fire_rate_comes_with_its_interval():
                           "label_level": {}, "facing_tolerance_deg": 10.0,
                           "realtime_factor": 1.0}, 1.0)
     assert f"interval over 4 ignitions: dynamic {low:.2f}-{high:.2f}" in table
+
+
+def test_a_head_passing_the_fire_on_a_turn_elsewhere_does_not_face_it():
+    fire = load_scenario(Path(__file__).resolve().parents[2] / "data" / "scenarios" / "fire.yaml")
+    T, J = fire.n_frames, fire.n_objects
+    truth = np.broadcast_to(fire.azimuths, (T, J)).astype(float)
+    k = next(i for i, o in enumerate(fire.objects) if o.name == "fire")
+    onset = fire.objects[k].present[0]
+    # the head swings from the talkers (50°) to a track at -150°, through the fire's -100°
+    yaw = np.clip(np.radians(50.0) - np.radians(7.0) * np.maximum(0, np.arange(T) - onset),
+                  np.radians(-150.0), None)
+    none = np.full(T, -1)
+
+    def run(motor):
+        return RunResult("dynamic", 0, yaw, motor, none, none, np.zeros(T, np.int64),
+                         np.zeros(T, bool), truth, np.full(T, np.nan), "", {}, 1.0)
+
+    elsewhere = summarise_runs(fire, [run(np.full(T, np.radians(-150.0)))])
+    assert elsewhere["fire_turn_within_1s_rate"] == 0.0
+    at_the_fire = summarise_runs(fire, [run(np.full(T, fire.azimuths[k]))])
+    assert at_the_fire["fire_turn_within_1s_rate"] == 1.0

@@ -32,9 +32,11 @@ HEADER = ["run", "frame", "time_s", "head_yaw_deg", "motor_deg", "focus_slot", "
           "true_azimuth_o1_deg", "true_azimuth_o2_deg", "sounding_o1", "sounding_o2"]
 
 
-def log_row(run, n, yaw, focus_track, focus_object, tracks):
+def log_row(run, n, yaw, focus_track, focus_object, tracks, motor=None):
+    """A log row; the motor order where the head is unless given."""
     text = " ".join(f"{t}:0.0:1:talking:none:{w}:{obj}" for t, w, obj in tracks)
-    return [run, n, f"{n * 0.02:.2f}", f"{yaw:.2f}", "0.00", 0, focus_track, focus_object, 1,
+    motor = yaw if motor is None else motor
+    return [run, n, f"{n * 0.02:.2f}", f"{yaw:.2f}", f"{motor:.2f}", 0, focus_track, focus_object, 1,
             text, "60.00", "-100.00" if n >= 30 else "", 1, int(n >= 30)]
 
 
@@ -67,8 +69,15 @@ def test_each_reading_of_a_turn(tmp_path):
         tracks = [(3, "0.990", 2)] if n >= 30 else []
         focus = (3, 2) if n >= 32 else (-1, 0)
         rows.append(log_row(1, n, -100.0 if n >= 55 else 0.0, *focus, tracks))
+    # run 2: the head sweeps past the fire at 0.2 s on its way to a track at -150°, which
+    # holds it: it never faces the fire
+    for n in range(120):
+        yaw = 60.0 - min(210.0, max(0.0, (n - 30) * 7.0))
+        rows.append(log_row(2, n, yaw, 4, 0, [(4, "1.000", 0)], motor=-150.0))
     write_log(tmp_path / "log_dynamic.csv", rows)
-    miss, hit = fire_turns(scenario, "dynamic", read_log(tmp_path / "log_dynamic.csv", [1, 2]))
+    miss, hit, passed = fire_turns(scenario, "dynamic",
+                                   read_log(tmp_path / "log_dynamic.csv", [1, 2]))
+    assert not passed.in_time and passed.faced_s is None
     assert (miss.in_time, miss.faced_s, miss.focus_s) == (False, 1.2, 0.1)
     assert miss.left and miss.focus_at_1s == "o1" and miss.head_on == "o1"
     assert miss.saturated and miss.fire_objects == 2
