@@ -2,16 +2,20 @@
 
 Every command that writes files goes through :class:`OutputDir`. Files are written into a
 staging folder beside the destination; only when the command finishes without error are
-they moved into place, each with an atomic ``os.replace``. A failure or Ctrl-C part-way
-leaves the destination as it was. Long runs that must keep what they logged so far on
+they moved into place, each with an atomic ``os.replace`` (a Ctrl-C that comes while
+they are moved takes effect once they all are). A failure or Ctrl-C part-way leaves the
+destination as it was. Long runs that must keep what they logged so far on
 Ctrl-C call :meth:`OutputDir.commit` from their interrupt handler.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
+import signal
 import tempfile
+import threading
 from pathlib import Path
 
 from sim.errors import InputError
@@ -82,6 +86,28 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+@contextlib.contextmanager
+def _signals_held():
+    """Hold Ctrl-C and SIGTERM back until the block is done: one that arrives meanwhile
+    is noted, and raised as ``KeyboardInterrupt`` when the block ends (Python runs signal
+    handlers in the main thread only; elsewhere the block runs as it is)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    arrived = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    previous = [signal.signal(number, lambda signum, frame: arrived.append(signum))
+                for number in held]
+    try:
+        yield
+    finally:
+        for number, handler in zip(held, previous):
+            # (None: a handler not set from Python, which cannot be set back; the default)
+            signal.signal(number, signal.SIG_DFL if handler is None else handler)
+    if arrived:
+        raise KeyboardInterrupt
+
+
 class OutputDir:
     """A destination folder whose files are staged and then moved into place together.
 
@@ -133,13 +159,14 @@ class OutputDir:
         names = [str(p.relative_to(self._staging)) for p in staged_files]
         _check_targets(self.directory, names, self._field)   # all, before any is moved
         moved = []
-        for staged, name in zip(staged_files, names):
-            final = self.directory / name
-            final.parent.mkdir(parents=True, exist_ok=True)
-            os.replace(staged, final)
-            moved.append(final)
-        for name in set(self._products) - set(names):
-            (self.directory / name).unlink(missing_ok=True)
+        with _signals_held():   # a Ctrl-C arriving now takes effect once every file is in
+            for staged, name in zip(staged_files, names):
+                final = self.directory / name
+                final.parent.mkdir(parents=True, exist_ok=True)
+                os.replace(staged, final)
+                moved.append(final)
+            for name in set(self._products) - set(names):
+                (self.directory / name).unlink(missing_ok=True)
         shutil.rmtree(self._staging, ignore_errors=True)
         self._staging = None
         return moved

@@ -728,6 +728,27 @@ def test_outputs_are_not_moved_in_part_when_one_cannot_be(tmp_path):
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["b.txt"]
 
 
+def test_a_ctrl_c_while_the_files_are_moved_in_leaves_them_all_in(tmp_path, monkeypatch):
+    import os
+    import signal
+
+    from sim.outputs import OutputDir, atomic_write_text
+
+    replace = os.replace
+    sent = []
+
+    def replace_and_interrupt(source, target):
+        if not sent:                                     # Ctrl-C after the first file
+            sent.append(os.kill(os.getpid(), signal.SIGINT))
+        replace(source, target)
+
+    with pytest.raises(KeyboardInterrupt), OutputDir(tmp_path / "out") as out:
+        for name in ("a.txt", "b.txt", "c.txt"):
+            atomic_write_text(out.path(name), name)
+        monkeypatch.setattr(os, "replace", replace_and_interrupt)   # as they are moved in
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["a.txt", "b.txt", "c.txt"]
+
+
 def test_a_folder_that_fails_at_writing_time_gives_a_clear_error(tmp_path):
     from sim.errors import InputError
     from sim.outputs import OutputDir
