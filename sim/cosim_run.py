@@ -198,7 +198,8 @@ def facing_turned(scenario: Scenario, result: RunResult, k: int) -> np.ndarray:
 
 def fire_objects(scenario: Scenario) -> list[int]:
     """Indices of the objects that carry the ``fire`` label in some modality: the fire
-    turns of ``metrics.json`` are counted from each one's first frame of presence."""
+    turns of ``metrics.json`` are counted from each one's first frame of presence (one
+    that comes less than 1 s before the scenario's end is not counted)."""
     return [k for k, o in enumerate(scenario.objects)
             if any("fire" in m.labels and (track == m.labels.index("fire")).any()
                    for m, track in zip(scenario.modalities, o.labels))]
@@ -217,10 +218,12 @@ def run_metrics(scenario: Scenario, result: RunResult) -> dict:
         hit = np.flatnonzero(on[onset:end])
         latency.append(hit[0] * scenario.frame_s if hit.size else np.nan)
     fire_turns = []
+    second = round(1.0 / scenario.frame_s)
     for k in fire_objects(scenario):
         onset = scenario.objects[k].present[0]
-        window = slice(onset, min(onset + round(1.0 / scenario.frame_s) + 1, T))
-        if onset < T:
+        # an ignition with less than its second left in the scenario is not judged
+        if onset + second < min(T, scenario.n_frames):
+            window = slice(onset, onset + second + 1)
             fire_turns.append(bool(facing_turned(scenario, result, k)[window].any()))
     before, after = attended_errors(scenario, result)
     moves, focus_changes = _moves(result, scenario.rest_azimuth)

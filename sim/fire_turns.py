@@ -25,7 +25,8 @@ frame ``f``), it reads:
   its image) on one frame of the first second: with two, the fire's category holds two
   objects and need not be rare.
 
-Runs cut short by an interruption are left out, as ``metrics.json`` leaves them out. A
+Runs cut short by an interruption are left out, as ``metrics.json`` leaves them out, and
+so is an ignition less than 1 s before the scenario's end. A
 fire present from the first frame counts from frame 0, with nothing on the frame before
 it to read (**head on** empty, not **saturated**).
 
@@ -139,8 +140,8 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
         focus_object = np.array(r.focus_object)
         for k in fire_objects(scenario):
             onset = scenario.objects[k].present[0]
-            if not onset < T:
-                continue
+            if not onset + second < T:
+                continue           # less than its second left: not judged, as in metrics.json
             # the head on the fire with its order aimed at it (as metrics.json counts it)
             target = np.full(T, k)
             on_it = (facing(scenario, yaw, true, target)

@@ -5,6 +5,7 @@ import csv
 import io
 import json
 
+import numpy as np
 import pytest
 import yaml
 
@@ -174,3 +175,24 @@ def test_bad_input_is_named(tmp_path, capsys):
     write_log(tmp_path / "log_dynamic.csv", [log_row(0, 0, 0.0, -1, 0, [])[:-3]])
     assert main(["fire-turns", str(tmp_path), "--scenario", str(tmp_path / "fire.yaml")]) == 2
     assert "log_dynamic.csv: line 2: cannot be read" in capsys.readouterr().err
+
+
+def test_an_ignition_in_the_scenarios_last_second_is_not_judged(tmp_path):
+    from sim.cosim_run import RunResult, summarise_runs
+
+    late = copy.deepcopy(FIRE)
+    fire = late["objects"][1]
+    fire["present"] = [80, 120]                        # 0.8 s before the end
+    fire["labels"] = {"audio": [[80, 120, "crackling"]], "visual": [[80, 120, "fire"]]}
+    late["ideal"] = [[0, 80, 1], [80, 120, 2]]
+    scenario = parse_scenario(late, "late.yaml")
+    write_log(tmp_path / "log_dynamic.csv", [log_row(0, n, 60.0, 5, 1, [(5, "1.000", 1)])
+                                             for n in range(120)])
+    assert fire_turns(scenario, "dynamic", read_log(tmp_path / "log_dynamic.csv", [1, 2])) == []
+    T = scenario.n_frames
+    none = np.full(T, -1)
+    run = RunResult("dynamic", 0, np.zeros(T), np.zeros(T), none, none, np.zeros(T, np.int64),
+                    np.zeros(T, bool), np.broadcast_to(scenario.azimuths, (T, 2)).astype(float),
+                    np.full(T, np.nan), "", {}, 1.0)
+    stats = summarise_runs(scenario, [run])
+    assert stats["fire_ignitions"] == 0 and stats["fire_turn_within_1s_rate"] is None
