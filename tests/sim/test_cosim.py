@@ -878,13 +878,18 @@ def test_the_label_level_with_the_neck_counts_the_orders_not_the_yaw():
     assert neck["reflex"]["on_target_fraction"] < instant["on_target_fraction"]
 
 
+def bundled_fire():
+    """The bundled fire scenario, its frames, its objects' true azimuths ``(T, J)``, and
+    the fire's index and onset."""
+    fire = load_scenario(Path(__file__).resolve().parents[2] / "data" / "scenarios" / "fire.yaml")
+    truth = np.broadcast_to(fire.azimuths, (fire.n_frames, fire.n_objects)).astype(float)
+    k = next(i for i, o in enumerate(fire.objects) if o.name == "fire")
+    return fire, fire.n_frames, truth, k, fire.objects[k].present[0]
+
+
 def test_the_fire_rate_comes_with_its_interval():
     # 50 runs measure a rate to about ±0.1: the statistics say how far, as the table does.
-    fire = load_scenario(Path(__file__).resolve().parents[2] / "data" / "scenarios" / "fire.yaml")
-    T, J = fire.n_frames, fire.n_objects
-    truth = np.broadcast_to(fire.azimuths, (T, J)).astype(float)
-    k = next(i for i, o in enumerate(fire.objects) if o.name == "fire")
-    onset = fire.objects[k].present[0]
+    fire, T, truth, k, onset = bundled_fire()
 
     def run(r, faced_after_s):
         yaw = np.zeros(T)
@@ -906,11 +911,7 @@ def test_the_fire_rate_comes_with_its_interval():
 
 
 def test_a_head_passing_the_fire_on_a_turn_elsewhere_does_not_face_it():
-    fire = load_scenario(Path(__file__).resolve().parents[2] / "data" / "scenarios" / "fire.yaml")
-    T, J = fire.n_frames, fire.n_objects
-    truth = np.broadcast_to(fire.azimuths, (T, J)).astype(float)
-    k = next(i for i, o in enumerate(fire.objects) if o.name == "fire")
-    onset = fire.objects[k].present[0]
+    fire, T, truth, k, onset = bundled_fire()
     # the head swings from the talkers (50°) to a track at -150°, through the fire's -100°
     yaw = np.clip(np.radians(50.0) - np.radians(7.0) * np.maximum(0, np.arange(T) - onset),
                   np.radians(-150.0), None)
