@@ -128,8 +128,8 @@ class LocaliserConfig:
         Frequency band of the GCC-PHAT, Hz; the upper edge is tapered over its top 20 %.
         The default, (100, 5000), ends at 5/16 of ``fs`` below 16 kHz (2.5 kHz at 8 kHz):
         the synthesis's fractional delays droop and err above ``fs/4``
-        (:mod:`sim.binaural`), and with the band to the Nyquist frequency a broadband
-        source at 8 kHz is placed 2-3° nearer the median plane, against 0.3-0.5° so.
+        (:mod:`sim.binaural`): with the band to the Nyquist frequency a broadband source
+        at 8 kHz is placed 2-3° nearer the median plane, with this one 0.3-0.5°.
     max_sources : int
         Most GCC-PHAT peaks (sources) per frame, in [1, 8].
     min_peak : float
@@ -307,12 +307,13 @@ class TrackerConfig:
         that moves while the head keeps still after a turn changes its lateral angle as an
         elevation would, and the fit reads it so (a broadband source moving at 30°/s after
         a 20° turn: the fit at the 35° bound within 0.6 s and the track up to 10° behind
-        the source, against 1.4° with the fit off). Two guards keep such motion out of
-        the fit: measurements only while the head turns, or only while the track's rate
-        is below 3-10°/s. Both lose the source below the ears that the head turns to
-        (a fire on the floor), whose apparent motion mid-turn is what the fit explains,
-        and its earlier measurements with the head still, which fix one combination of
-        the fit, so neither is used.
+        the source, against 1.4° with the fit off). Two guards that keep such motion out
+        were tried. Fitting only while the head turns loses the measurements made with
+        the head still before a turn, which fix one combination of the fit; fitting only
+        while the track's rate is below 3-10°/s loses a source's apparent motion mid-turn,
+        which is what the fit explains. With either, the track of a source 0.7 m below
+        the ears that the head turns to (the fire on the floor) no longer follows it
+        through the turn (``tests/robot/test_localisation.py``), so neither is used.
     elevation_memory_s : float
         Time constant of that fit's forgetting, seconds of updates.
     birth_min_peak : float

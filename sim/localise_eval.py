@@ -55,7 +55,8 @@ Definitions
   the share of the sweep's sources behind the head (about half), not chance. Each cell
   gives how many sources it scored (``n``), and ``localisation.json`` the 95 % Wilson
   interval of its rate.
-- *Settled*: the share of the scored sources whose track a turn has settled (:attr:`robot.localisation.Track.front_back_resolved`);
+- *Settled*: the share of the scored sources whose track a turn has settled
+  (:attr:`robot.localisation.Track.front_back_resolved`);
   *wrong*: of those, the share settled on the mirror image's side. A wrong side
   is either a settled track's wrong decision or an unsettled track's candidate in front
   of a source behind the head; the two columns tell them apart (none is settled with a
