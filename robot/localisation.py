@@ -311,9 +311,9 @@ class TrackerConfig:
         were tried. Fitting only while the head turns loses the measurements made with
         the head still before a turn, which fix one combination of the fit; fitting only
         while the track's rate is below 3-10°/s loses a source's apparent motion mid-turn,
-        which is what the fit explains. With either, the track of a source 0.7 m below
-        the ears that the head turns to (the fire on the floor) no longer follows it
-        through the turn (``tests/robot/test_localisation.py``), so neither is used.
+        which is what the fit explains. With either, a source 0.7 m below the ears that
+        the head turns to (the fire on the floor) ends the turn with two tracks, as with
+        the fit off (``tests/robot/test_localisation.py``), so neither is used.
     elevation_memory_s : float
         Time constant of that fit's forgetting, seconds of updates.
     birth_min_peak : float
