@@ -310,7 +310,8 @@ class DynamicWeighting:
         The retired objects stay counted in the current environment (their last
         categories go into its memory, as if they were still there and absent), so a
         closed loop with more objects over time than slots can reuse the slots of objects
-        long gone. A retired slot that holds the focus loses it; the head keeps its order.
+        long gone; with ``members="present"``, which counts only the objects present now,
+        they are not counted again. A retired slot that holds the focus loses it; the head keeps its order.
 
         Parameters
         ----------
@@ -323,7 +324,10 @@ class DynamicWeighting:
         if mask.shape != self._member.shape:
             raise ValueError(f"slots must have shape {(self.n_runs, self.n_objects)}, "
                              f"got {mask.T.shape}")
-        if self.config.count != "observations" and mask.any():
+        # (with members="present" only the objects present now count, and a retired
+        # object is gone: it takes nothing into the memory)
+        if self.config.count != "observations" and self.config.members != "present" \
+                and mask.any():
             self._accumulate(self._memory, self._category_histogram(mask & self._counted_mask()), np.add)
             self._has_memory = True
         self._member[mask] = False

@@ -463,6 +463,19 @@ def test_retired_slots_are_free_and_their_objects_still_counted():
     assert fresh.step(obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)])).incongruent[0, 2]
 
 
+@pytest.mark.parametrize("n_runs", [1, 2])
+def test_a_retired_object_is_not_counted_when_only_present_objects_are(n_runs):
+    # two talkers and a fire; the fire's slot retired and given to a third talker: with
+    # members="present" the old fire is gone, and the new talker's category is common
+    model = DynamicWeighting(LABELS, 3, n_runs, strategy="binary",
+                             config=ModelConfig(members="present"))
+    model.step(repeat_runs(obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)]), n_runs))
+    model.retire(np.tile([False, False, True], (n_runs, 1)))
+    out = model.step(repeat_runs(obs([(TALK, 0), (TALK, 0), (CRACKLE, 0)]), n_runs))
+    assert out.incongruent[:, 2].all()   # 1 of 3 crackling: rare, the old fire uncounted
+    assert not model.memory.any()
+
+
 def test_a_frame_with_no_label_at_all_keeps_the_category_by_default():
     # Two talkers and a third that falls silent while unseen: (∅, ∅) carries no category
     # information by default; read as a category, it makes the silent one unique.
