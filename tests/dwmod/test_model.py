@@ -464,6 +464,19 @@ def test_retired_slots_are_free_and_their_objects_still_counted():
 
 
 @pytest.mark.parametrize("n_runs", [1, 2])
+def test_unsigned_labels_make_the_same_categories(n_runs):
+    labels = [(TALK, PERSON), (CRACKLE, FIRE)]
+    categories = []
+    for dtype in (np.int64, np.uint8, np.uint64):
+        model = DynamicWeighting(LABELS, 2, n_runs, config=frame_labels())
+        step = repeat_runs(obs(labels), n_runs)
+        model.step(Observations(step.azimuth, step.labels.astype(dtype), step.present,
+                                step.active))
+        categories.append(model.category.tolist())
+    assert categories[0] == categories[1] == categories[2]
+
+
+@pytest.mark.parametrize("n_runs", [1, 2])
 def test_a_retired_object_is_not_counted_when_only_present_objects_are(n_runs):
     # two talkers and a fire; the fire's slot retired and given to a third talker: with
     # members="present" the old fire is gone, and the new talker's category is common
