@@ -178,9 +178,12 @@ def _alone_pixels(world: World, object_ids: np.ndarray) -> list[np.ndarray]:
             for object_id in object_ids]
 
 
-def evaluate_case(case: Case, expert: VisualLabelExpert, rng: np.random.Generator) -> dict:
-    """Render one scene, run the expert, score it. Returns the frame and per-object rows."""
-    world = World(build_scenario(case), rng)
+def evaluate_case(case: Case, expert: VisualLabelExpert, rng: np.random.Generator,
+                  flicker: np.random.Generator | None = None) -> dict:
+    """Render one scene, run the expert (its errors from ``rng``), score it. Returns the
+    frame and per-object rows. ``flicker`` draws the fires' colours (``rng`` if not
+    given)."""
+    world = World(build_scenario(case), rng if flicker is None else flicker)
     try:
         image = world.render()
         ids = world.object_id_image(image.segmentation)
@@ -281,14 +284,15 @@ def _injected_rate(headline: list[dict], expert_config: VisionConfig,
 
 def run_suite(quick: bool, seed: int) -> dict:
     """Run every scene; return the summary, the tables and the raw per-object rows."""
-    streams = np.random.SeedSequence(seed).spawn(3)
-    scene_rng, error_rng, injected_rng = (np.random.default_rng(s) for s in streams)
+    # the scenes, the expert's errors, the injected-error measure and the fires' flicker
+    streams = np.random.SeedSequence(seed).spawn(4)
+    scene_rng, error_rng, injected_rng, flicker_rng = (np.random.default_rng(s) for s in streams)
     experts = {}
     results = []
     for case in cases(quick, scene_rng):
         if case.size not in experts:
             experts[case.size] = VisualLabelExpert(VisionConfig(), CameraIntrinsics(*case.size))
-        results.append(evaluate_case(case, experts[case.size], error_rng))
+        results.append(evaluate_case(case, experts[case.size], error_rng, flicker_rng))
     headline = [r for r in results if _headline(r)]
     summary = _scores(headline)
     summary["ms_per_frame"] = float(np.mean([r["ms"] for r in headline])) if headline else float("nan")
