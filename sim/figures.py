@@ -203,14 +203,10 @@ def cosim_focus(scenario: Scenario, runs_by_strategy: dict) -> bytes:
     for name, runs in runs_by_strategy.items():
         if runs:
             count = f"{len(runs)} run" + ("s" if len(runs) > 1 else "")
-            T = max(r.focus_object.size for r in runs)
-            if all(r.focus_object.size == T for r in runs):
-                mean = np.mean([r.focus_object for r in runs], axis=0)
-            else:  # runs cut short by an interruption: each frame's mean over the runs there
-                padded = np.full((len(runs), T), np.nan)
-                for row, r in zip(padded, runs):
-                    row[:r.focus_object.size] = r.focus_object
-                mean = np.nanmean(padded, axis=0)
-            curves[f"{name} ({count})"] = mean
+            # each frame's mean over the runs that reached it (interrupted ones are shorter)
+            padded = np.full((len(runs), max(r.focus_object.size for r in runs)), np.nan)
+            for row, r in zip(padded, runs):
+                row[:r.focus_object.size] = r.focus_object
+            curves[f"{name} ({count})"] = np.nanmean(padded, axis=0)
     return _focus_figure(scenario, curves, "Co-simulation: focused object over time",
                          "object behind the focused track (mean)", "none")
