@@ -48,6 +48,11 @@ def wrap_angle_float(angle: float) -> float:
     return angle - (2.0 * math.pi) * round(angle * (0.5 / math.pi))
 
 
+def _index_dtype(count: int) -> type:
+    """Bytes for indices below ``count`` (labels, objects), wider past 127 of them."""
+    return np.int8 if count <= np.iinfo(np.int8).max else np.int32
+
+
 def run_seeds(seed: int, n_runs: int) -> list[np.random.SeedSequence]:
     """One independent seed sequence per run: ``SeedSequence(seed).spawn(n_runs)``."""
     return np.random.SeedSequence(seed).spawn(n_runs)
@@ -95,7 +100,7 @@ class LabelGenerator:
         # labels in bytes, the model's vote tally's layout; wider for a modality of more
         # than 127 labels
         sizes = [len(m.labels) for m in scenario.modalities]
-        self._label_dtype = np.int8 if max(sizes) <= np.iinfo(np.int8).max else np.int32
+        self._label_dtype = _index_dtype(max(sizes))
         self._sizes = np.array(sizes, dtype=self._label_dtype)
         # Stored objects first, runs last, (T, J, [M,] B): the layout the model computes in.
         self._sensed_seen = true != 0                                   # (T, J, M)
@@ -296,8 +301,7 @@ def simulate(scenario: Scenario, strategies, seeds, config: ModelConfig | None =
     if sound_activity is not None:
         sound_activity = np.asarray(sound_activity, dtype=bool)
     # the focus in bytes, wider for a scenario of more than 127 objects
-    focus_dtype = np.int8 if scenario.n_objects <= np.iinfo(np.int8).max else np.int32
-    runs = {name: LabelRun(focus=np.empty((n_runs, T), dtype=focus_dtype),
+    runs = {name: LabelRun(focus=np.empty((n_runs, T), dtype=_index_dtype(scenario.n_objects)),
                            yaw=np.empty((n_runs, T), dtype=np.float32)) for name in names}
     label_counts = [len(m.labels) for m in scenario.modalities]
     for start in range(0, n_runs, batch_size):
