@@ -524,22 +524,17 @@ def _collect(pending: list, results: list, bar, stop) -> None:
             results.append(future.result())
             collected.add(future)
             bar.update()
-    except KeyboardInterrupt:
+    except BaseException as error:
+        # the queued runs are not started, and the runs under way end at their next frame
         stop.set()
         for future in pending:
             future.cancel()
-        for future in pending:
-            if future not in collected and not future.cancelled():
-                result = future.result()
-                if result.yaw.size:         # a run stopped before its first frame: nothing
-                    results.append(result)
-        raise
-    except BaseException:
-        # a run failed: the queued runs are not started, the runs under way end at their
-        # next frame, and the error goes on (nothing is written)
-        stop.set()
-        for future in pending:
-            future.cancel()
+        if isinstance(error, KeyboardInterrupt):    # keep what they logged; a failure
+            for future in pending:                  # goes on with nothing written
+                if future not in collected and not future.cancelled():
+                    result = future.result()
+                    if result.yaw.size:     # a run stopped before its first frame: nothing
+                        results.append(result)
         raise
 
 
