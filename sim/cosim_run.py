@@ -188,21 +188,31 @@ def facing(scenario: Scenario, yaw: np.ndarray, true_azimuth: np.ndarray, target
         return np.cos(yaw - goal) >= math.cos(tolerance)
 
 
-def facing_turned(scenario: Scenario, result: RunResult, k: int) -> np.ndarray:
+def facing_turned(scenario: Scenario, yaw: np.ndarray, motor: np.ndarray,
+                  true_azimuth: np.ndarray, k: int) -> np.ndarray:
     """Whether the head faces object ``k`` with its motor order aimed at it too, ``(T,)``:
     a head that passes the object on a turn to somewhere else does not face it."""
-    target = np.full(result.yaw.size, k)
-    return (facing(scenario, result.yaw, result.true_azimuth, target)
-            & facing(scenario, result.motor, result.true_azimuth, target))
+    target = np.full(yaw.size, k)
+    return (facing(scenario, yaw, true_azimuth, target)
+            & facing(scenario, motor, true_azimuth, target))
 
 
 def fire_objects(scenario: Scenario) -> list[int]:
-    """Indices of the objects that carry the ``fire`` label in some modality: the fire
-    turns of ``metrics.json`` are counted from each one's first frame of presence (one
-    that comes less than 1 s before the scenario's end is not counted)."""
+    """Indices of the objects that carry the ``fire`` label in some modality."""
     return [k for k, o in enumerate(scenario.objects)
             if any("fire" in m.labels and (track == m.labels.index("fire")).any()
                    for m, track in zip(scenario.modalities, o.labels))]
+
+
+def fire_ignitions(scenario: Scenario, T: int) -> list[tuple[int, int]]:
+    """The fire turns judged in a run of ``T`` frames, ``[(object index, ignition
+    frame)]``: each fire object's first frame of presence, where a whole second follows
+    it within the run and the scenario (an ignition less than 1 s before the end is not
+    judged). ``metrics.json`` and ``dwmod fire-turns`` count these."""
+    second = round(1.0 / scenario.frame_s)
+    last = min(T, scenario.n_frames)
+    return [(k, scenario.objects[k].present[0]) for k in fire_objects(scenario)
+            if scenario.objects[k].present[0] + second < last]
 
 
 def run_metrics(scenario: Scenario, result: RunResult) -> dict:
@@ -219,12 +229,9 @@ def run_metrics(scenario: Scenario, result: RunResult) -> dict:
         latency.append(hit[0] * scenario.frame_s if hit.size else np.nan)
     fire_turns = []
     second = round(1.0 / scenario.frame_s)
-    for k in fire_objects(scenario):
-        onset = scenario.objects[k].present[0]
-        # an ignition with less than its second left in the scenario is not judged
-        if onset + second < min(T, scenario.n_frames):
-            window = slice(onset, onset + second + 1)
-            fire_turns.append(bool(facing_turned(scenario, result, k)[window].any()))
+    for k, onset in fire_ignitions(scenario, T):
+        on_it = facing_turned(scenario, result.yaw, result.motor, result.true_azimuth, k)
+        fire_turns.append(bool(on_it[onset:onset + second + 1].any()))
     before, after = attended_errors(scenario, result)
     moves, focus_changes = _moves(result, scenario.rest_azimuth)
     return {"moves": moves, "focus_changes": focus_changes,

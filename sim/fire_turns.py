@@ -126,7 +126,7 @@ def read_log(path: Path, object_ids: list[int]) -> dict[int, _Run]:
 
 def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]:
     """The fire turns of one strategy's runs (see the module docstring)."""
-    from sim.cosim_run import facing, fire_objects
+    from sim.cosim_run import facing_turned, fire_ignitions
 
     ids = [o.id for o in scenario.objects]
     frame_s = scenario.frame_s
@@ -136,17 +136,13 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
         T = len(r.yaw)
         if T < scenario.n_frames:
             continue       # cut short by an interruption: metrics.json leaves it out too
-        yaw, true = np.array(r.yaw), np.array(r.true).reshape(T, len(ids))
+        yaw, motor = np.array(r.yaw), np.array(r.motor)
+        true = np.array(r.true).reshape(T, len(ids))
         focus_object = np.array(r.focus_object)
-        for k in fire_objects(scenario):
-            onset = scenario.objects[k].present[0]
-            if not onset + second < T:
-                continue           # less than its second left: not judged, as in metrics.json
+        for k, onset in fire_ignitions(scenario, T):
             # the head on the fire with its order aimed at it (as metrics.json counts it)
-            target = np.full(T, k)
-            on_it = (facing(scenario, yaw, true, target)
-                     & facing(scenario, np.array(r.motor), true, target))
-            end = min(onset + second + 1, T)            # as metrics.json counts it
+            on_it = facing_turned(scenario, yaw, motor, true, k)
+            end = onset + second + 1                    # as metrics.json counts it
             faced = onset + np.flatnonzero(on_it[onset:])
             faced_at = int(faced[0]) if faced.size else None
             on_fire = onset + np.flatnonzero(focus_object[onset:] == ids[k])
@@ -155,7 +151,7 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
             if focus_at is not None and focus_at < end:
                 stop = end if faced_at is None else min(faced_at, end)
                 left = bool((focus_object[focus_at:stop] != ids[k]).any())
-            at_1s = min(onset + second, T - 1)
+            at_1s = onset + second
             held = focus_object[at_1s]
             where = (f"o{held}" if held > 0 else "none" if r.focus_track[at_1s] >= 0 else "-")
             before = onset - 1              # none for a fire burning from the first frame
