@@ -43,7 +43,7 @@ from scipy import signal as sps
 P_REF_PA = 20e-6
 #: Lowest sampling rate the sources and the binaural synthesis accept, Hz.
 MIN_SAMPLING_RATE_HZ = 8000.0
-#: Length of the level calibration signal, seconds.
+#: Length of the signal the yelling voice's clipping drive is measured on, seconds.
 _CALIBRATION_S = 30.0
 #: Private seed of the calibration signals (kept apart from every caller's stream).
 _CALIBRATION_SEED = 20150401
@@ -122,6 +122,9 @@ class SoundSource(abc.ABC):
     kind: ClassVar[str] = ""
     #: A typical level of the class at 1 m, dB SPL (for scenario writers).
     typical_level_db_spl: ClassVar[float] = 60.0
+    #: Length of the signal the level is calibrated on, seconds: long enough that the
+    #: class's long-term RMS is known within a few tenths of a dB.
+    calibration_s: ClassVar[float] = 30.0
 
     def __init__(self, fs: float, level_db_spl: float, rng: np.random.Generator):
         if not isinstance(rng, np.random.Generator):
@@ -279,20 +282,50 @@ class Yelling(Talking):
     syllable_s = (0.2, 0.5)
     phrase_syllables = (2, 5)
     pause_s = (0.1, 0.35)
+    # A few long, loud syllables carry much of a yelling voice's energy: its level over
+    # 30 s spreads by 1 dB from voice to voice (talking: 0.2 dB), over 300 s by about 0.3.
+    calibration_s = 300.0
 
     def _setup(self) -> None:
         super()._setup()
         self._emphasis_zi = np.zeros(1)
-        self._clip_scale: float | None = None
+        # One drive for every yelling voice at a rate, so that the calibration holds for
+        # each: a scale taken from each voice's own first syllable put their long-term
+        # levels 1.1 dB below the requested one on average, spread by 1 dB.
+        self._clip_scale = _yelling_clip_scale(self.fs)
 
     def _color(self, voiced: np.ndarray) -> np.ndarray:
-        if self._clip_scale is None:
-            self._clip_scale = 1.0 / max(float(np.std(voiced)), 1e-12)
         harsh = np.tanh(4.0 * self._clip_scale * voiced)
         # y[n] = x[n] - 0.95 x[n-1]: high-frequency emphasis
         emphasised, self._emphasis_zi = sps.lfilter([1.0, -0.95], [1.0], harsh,
                                                     zi=self._emphasis_zi)
         return emphasised
+
+
+class _YellingVoiceProbe(Yelling):
+    """A yelling voice without its colouring, noting each syllable's voiced spread."""
+
+    def _setup(self) -> None:
+        Talking._setup(self)
+        self.syllable_std: list[float] = []
+
+    def _color(self, voiced: np.ndarray) -> np.ndarray:
+        self.syllable_std.append(float(np.std(voiced)))
+        return voiced
+
+
+@functools.lru_cache(maxsize=None)
+def _yelling_clip_scale(fs: float) -> float:
+    """The soft clipping's input scale of the yelling voice at ``fs``: the inverse of the
+    median standard deviation of its voiced syllables before clipping, over the
+    calibration's 30 s (so ``tanh`` is driven at 4 times a typical syllable's spread)."""
+    probe = _YellingVoiceProbe.__new__(_YellingVoiceProbe)
+    probe.fs = fs
+    probe.rng = np.random.default_rng(_CALIBRATION_SEED)
+    probe._buffer = np.zeros(0)
+    probe._setup()
+    probe._unit(int(_CALIBRATION_S * fs))
+    return 1.0 / max(float(np.median(probe.syllable_std)), 1e-12)
 
 
 class Crackling(SoundSource):
@@ -420,7 +453,8 @@ def make_source(kind: str, fs: float, level_db_spl: float,
 
 @functools.lru_cache(maxsize=None)
 def _unit_rms(cls: type[SoundSource], fs: float) -> float:
-    """Long-term RMS of a class's unit signal at ``fs``, measured on 30 s of it."""
+    """Long-term RMS of a class's unit signal at ``fs``, measured on
+    ``cls.calibration_s`` of it."""
     if cls is BroadbandNoise:
         return 1.0  # unit-variance white noise
     probe = cls.__new__(cls)
@@ -428,5 +462,5 @@ def _unit_rms(cls: type[SoundSource], fs: float) -> float:
     probe.rng = np.random.default_rng(_CALIBRATION_SEED)
     probe._buffer = np.zeros(0)
     probe._setup()
-    unit = probe._unit(int(_CALIBRATION_S * fs))
+    unit = probe._unit(int(cls.calibration_s * fs))
     return float(np.sqrt(np.mean(unit * unit)))

@@ -34,11 +34,22 @@ def test_long_term_level_matches_the_requested_level(kind):
 @pytest.mark.parametrize("kind", sorted(SOURCE_CLASSES))
 def test_every_class_sounds_at_the_lowest_sampling_rate(kind):
     # 8 kHz, the lowest rate the sources accept (a band edge at 4 kHz would be Nyquist's).
-    # Within 3 dB: a yelling source soft-clips at a scale set by its own first syllable,
-    # so its level strays from the calibrated one by up to about 2 dB here.
+    # Within 3 dB: a yelling voice's level over 20 s strays by about 1 dB (sd) from voice
+    # to voice (the next test checks the mean).
     source = make_source(kind, 8000.0, 72.0, np.random.default_rng(3))
     x = source.next_frame(20 * 8000)
     assert np.all(np.isfinite(x)) and abs(_level_db(x) - 72.0) < 3.0
+
+
+@pytest.mark.parametrize("fs", [8000.0, FS])
+def test_yelling_voices_sound_at_the_requested_level_on_average(fs):
+    # A few long, loud syllables carry much of a yelling voice's energy, so one voice's
+    # level over 30 s spreads by about 1 dB; the mean of 16 voices is off by the
+    # calibration's error (and about 0.25 dB of spread). Each voice soft-clipping at a
+    # drive set by its own first syllable had put the mean 1.1 dB low at 16 kHz.
+    levels = [_level_db(make_source("yelling", fs, 72.0, np.random.default_rng(seed))
+                        .next_frame(int(30 * fs))) for seed in range(16)]
+    assert abs(np.mean(levels) - 72.0) < 0.6
 
 
 def test_level_scales_pressure_by_20_db_per_decade():
