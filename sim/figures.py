@@ -37,8 +37,9 @@ def _png(fig: Figure) -> bytes:
     return buffer.getvalue()
 
 
-def weight_sigmoids(threshold: float = 0.98, n_max: int = 10) -> bytes:
-    """Fig. 3: the two sigmoids of Eq. (9) against the frame index n, dots at the frames."""
+def weight_sigmoids(threshold: float = 0.98, frame_s: float = 0.02, n_max: int = 10) -> bytes:
+    """Fig. 3: the two sigmoids of Eq. (9) against the frame index n, dots at the frames,
+    and the motor threshold with the first frame an incongruent weight passes it."""
     fig = Figure(figsize=(6.4, 3.6), layout="constrained")
     ax = fig.add_subplot()
     n = np.linspace(0.0, n_max, 400)
@@ -50,16 +51,26 @@ def weight_sigmoids(threshold: float = 0.98, n_max: int = 10) -> bytes:
         ax.plot(frames, dynamic_weight(frames, np.full(frames.shape, incongruent)), "o",
                 color=colour, markersize=4)
     ax.axhline(threshold, color="0.4", linestyle="--", linewidth=0.8)
-    ax.annotate(f"motor threshold {threshold:g} (Eq. 10): crossed at n = 5",
+    n_cross = first_crossing(threshold, n_max)
+    crossed = f"crossed at n = {n_cross}" if n_cross else f"not crossed by n = {n_max}"
+    ax.annotate(f"motor threshold {threshold:g} (Eq. 10): {crossed}",
                 (n_max, threshold), xytext=(0, -14), textcoords="offset points",
                 ha="right", fontsize=8, color="0.3")
-    ax.set_xlabel("time index n (frames of 20 ms)")
+    ax.set_xlabel(f"time index n (frames of {1000 * frame_s:g} ms)")
     ax.set_ylabel(r"$w(o_j)[n]$")
     ax.set_ylim(-1.08, 1.08)
     ax.set_title("Dynamic weighting, Eq. (9)")
     ax.legend(loc="center right", fontsize=8)
     ax.grid(alpha=0.3)
     return _png(fig)
+
+
+def first_crossing(threshold: float, n_max: int) -> int | None:
+    """The first frame index n in 1..n_max at which an incongruent object's weight passes
+    the motor threshold (Eq. 10: w > threshold), or None."""
+    frames = np.arange(1, n_max + 1)
+    above = np.flatnonzero(dynamic_weight(frames, np.ones(frames.shape, dtype=bool)) > threshold)
+    return int(frames[above[0]]) if above.size else None
 
 
 def object_timeline(scenario: Scenario) -> bytes:
