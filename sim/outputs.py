@@ -11,6 +11,8 @@ Ctrl-C call :meth:`OutputDir.commit` from their interrupt handler.
 from __future__ import annotations
 
 import contextlib
+import json
+import math
 import os
 import shutil
 import signal
@@ -86,6 +88,21 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
+def json_text(value) -> str:
+    """``value`` as indented JSON text, with a NaN or an infinity written as ``null``:
+    Python's ``json`` writes them as ``NaN`` and ``Infinity``, which strict parsers (and
+    other languages' JSON readers) refuse."""
+    def clean(item):
+        if isinstance(item, float):
+            return item if math.isfinite(item) else None
+        if isinstance(item, dict):
+            return {key: clean(entry) for key, entry in item.items()}
+        if isinstance(item, (list, tuple)):
+            return [clean(entry) for entry in item]
+        return item
+    return json.dumps(clean(value), indent=2, allow_nan=False) + "\n"
+
+
 @contextlib.contextmanager
 def _signals_held():
     """Hold Ctrl-C and SIGTERM back until the block is done: one that arrives meanwhile
@@ -132,10 +149,16 @@ class OutputDir:
         self._field = field
         self._products = tuple(products)
         self._staging: Path | None = None
+        self._created: list[Path] = []     # folders made here, deepest first
 
     def __enter__(self) -> "OutputDir":
+        missing, folder = [], self.directory
+        while not folder.exists():
+            missing.append(folder)
+            folder = folder.parent
         try:
             self.directory.mkdir(parents=True, exist_ok=True)
+            self._created = missing
             self._staging = Path(tempfile.mkdtemp(prefix=".staging-", dir=self.directory))
         except OSError as error:  # the folder changed since check_writable
             raise InputError("command line", self._field,
@@ -182,12 +205,14 @@ class OutputDir:
             self._discard()
 
     def _discard(self) -> None:
-        """Remove the staged files, and the destination if it was made for nothing."""
+        """Remove the staged files, and the folders made for them (a folder the user
+        had made, even empty, stays)."""
         if self._staging is None:
             return
         shutil.rmtree(self._staging, ignore_errors=True)
         self._staging = None
-        try:
-            self.directory.rmdir()  # only if it is empty, i.e. we created it for nothing
-        except OSError:
-            pass
+        for folder in self._created:
+            try:
+                folder.rmdir()          # only if still empty
+            except OSError:
+                break
