@@ -30,7 +30,6 @@ import concurrent.futures as futures
 import csv
 import functools
 import io
-import json
 import math
 import multiprocessing
 import signal
@@ -46,7 +45,13 @@ import numpy as np
 from sim.errors import InputError
 from sim.evaluation import proportion_interval
 from sim.options import add_expert_arguments
-from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
+from sim.outputs import (
+    OutputDir,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_writable,
+    json_text,
+)
 from sim.plugins import add_plugin_argument, load_plugins, loaded
 from sim.scenario import Scenario, load_scenario
 
@@ -717,7 +722,7 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
         if args.video and results and results[0].images:
             from sim.video import write_video
             write_video(out.path(_VIDEO), scenario, results[0])
-        atomic_write_text(out.path("metrics.json"), json.dumps(metrics, indent=2) + "\n")
+        atomic_write_text(out.path("metrics.json"), json_text(metrics))
     print(format_table(metrics, elapsed))
 
 

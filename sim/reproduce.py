@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import csv
 import io
-import json
 import math
 import sys
 from dataclasses import asdict, fields
@@ -25,7 +24,13 @@ import numpy as np
 from dwmod import ModelConfig, __version__
 from sim.errors import InputError
 from sim.options import option_type, parse_pairs
-from sim.outputs import OutputDir, atomic_write_bytes, atomic_write_text, check_writable
+from sim.outputs import (
+    OutputDir,
+    atomic_write_bytes,
+    atomic_write_text,
+    check_writable,
+    json_text,
+)
 from sim.plugins import add_plugin_argument, load_plugins
 from sim.scenario import Scenario, bundled_scenario_path, count_moves, load_scenario
 
@@ -89,8 +94,18 @@ def parse_strategies(text: str) -> list[str]:
 
 def parse_options(pairs: list[str]) -> ModelConfig:
     """``["idle=rest", "window_frames=20"]`` → a validated :class:`ModelConfig`
-    (:func:`sim.options.parse_pairs`)."""
-    return parse_pairs(pairs, ModelConfig, "--set", noun="model option")
+    (:func:`sim.options.parse_pairs`).
+
+    ``pool_similar=true`` is refused: it pools the counts of *past* environments, and a
+    scenario is one environment (``DynamicWeighting.switch_environment`` is the API's), so
+    the commands would record it and run as without it."""
+    config = parse_pairs(pairs, ModelConfig, "--set", noun="model option")
+    if config.pool_similar:
+        raise InputError("command line", "--set pool_similar",
+                         "has no effect here: it pools the counts of past environments, and "
+                         "a scenario is one environment (in Python, "
+                         "DynamicWeighting.switch_environment starts a new one)")
+    return config
 
 
 def options_help() -> str:
@@ -217,10 +232,10 @@ def run(args) -> int:
         writer.writerow([r, *(int(moves[name][r]) for name in strategies)])
 
     with OutputDir(args.out, products=PRODUCTS) as out:
-        atomic_write_text(out.path("results.json"), json.dumps(results, indent=2) + "\n")
+        atomic_write_text(out.path("results.json"), json_text(results))
         atomic_write_text(out.path("moves.csv"), csv_text.getvalue())
         atomic_write_bytes(out.path("fig3_weights.png"),
-                           figures.weight_sigmoids(config.threshold))
+                           figures.weight_sigmoids(config.threshold, scenario.frame_s))
         atomic_write_bytes(out.path("fig4_timeline.png"), figures.object_timeline(scenario))
         # As in the paper's Fig. 5, without the reflex, which turns to every onset (unless
         # it is the only strategy run).

@@ -45,7 +45,6 @@ Cohen-Lhyver, Argentieri, Gas (2015), §III-B.1 and Eq. (11).
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import time
 from dataclasses import dataclass
@@ -55,7 +54,7 @@ import numpy as np
 from robot.camera import CameraIntrinsics
 from robot.vision import VisionConfig, VisualLabelExpert, wrap_angle
 from sim import scene
-from sim.outputs import OutputDir, atomic_write_text
+from sim.outputs import OutputDir, atomic_write_text, json_text
 from sim.scenario import parse_scenario
 from sim.suite import (
     add_suite_arguments,
@@ -461,9 +460,8 @@ def main(args: argparse.Namespace) -> int:
     result = run_suite(args.quick, args.seed)
     elapsed = time.perf_counter() - start
     with OutputDir(args.out, products=PRODUCTS) as out:
-        atomic_write_text(out.path("vision.json"), json.dumps(
-            {**result["summary"], "tables": result["tables"], "objects": result["rows"]},
-            indent=2) + "\n")
+        atomic_write_text(out.path("vision.json"), json_text(
+            {**result["summary"], "tables": result["tables"], "objects": result["rows"]}))
         _plot(result, out)
     print(format_table(result["tables"]))
     print()
