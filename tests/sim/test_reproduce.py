@@ -39,6 +39,15 @@ def test_table_files_and_results(tmp_path, capsys):
     csv = (out / "moves.csv").read_text().splitlines()
     assert csv[0] == "run,binary,dynamic,reflex" and len(csv) == 21
     assert (out / "fig5_mean_focus.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # the statistics are those of the runs written beside them: the mean and the
+    # population variance (ddof=0, as the paper's) of each strategy's moves per run
+    import numpy as np
+    moves = np.array([row.split(",")[1:] for row in csv[1:]], dtype=float)
+    for k, name in enumerate(("binary", "dynamic", "reflex")):
+        stats = results["strategies"][name]
+        assert stats["mean_moves"] == pytest.approx(moves[:, k].mean(), abs=1e-12)
+        assert stats["var_moves"] == pytest.approx(np.var(moves[:, k]), abs=1e-12)
+    assert moves[:, 0].var() > 0 and moves[:, 0].mean() > moves[:, 1].mean()
 
 
 def test_strategy_picks_the_rows_and_takes_a_registered_one(tmp_path, capsys, monkeypatch):
@@ -99,6 +108,20 @@ def write_variant(tmp_path, change) -> Path:
     path = tmp_path / "bad.yaml"
     path.write_text(yaml.safe_dump(raw))
     return path
+
+
+def test_results_json_is_strict_json_when_a_figure_is_undefined(tmp_path, capsys):
+    """No ideal target: the latencies are undefined, written as null (not NaN, which
+    strict JSON readers refuse)."""
+    path = write_variant(tmp_path, lambda raw: raw.update(ideal=[]))
+    assert reproduce(tmp_path, "--runs", "3", "--scenario", str(path)) == 0
+
+    def refuse(constant):
+        raise ValueError(f"not JSON: {constant}")
+
+    results = json.loads((tmp_path / "out" / "results.json").read_text(),
+                         parse_constant=refuse)
+    assert results["strategies"]["dynamic"]["latency_s_mean"] is None
 
 
 def set_label(raw):
@@ -215,6 +238,7 @@ def test_a_folder_where_an_output_file_goes_is_refused_before_any_work(tmp_path,
     (["--set", "speed=3"], "command line: --set speed: unknown model option; known: count,"),
     (["--set", "idle"], "command line: --set: expected OPTION=VALUE, got 'idle'"),
     (["--set", "window_frames=many"], "command line: --set window_frames: 'many' is not an integer"),
+    (["--set", "pool_similar=true"], "command line: --set pool_similar: has no effect here"),
 ])
 def test_bad_command_line(tmp_path, capsys, args, message):
     assert reproduce(tmp_path, *args) == 2
@@ -238,6 +262,45 @@ def test_sigterm_is_an_interruption_that_writes_nothing(tmp_path, capsys, monkey
     assert "dwmod reproduce: interrupted" in capsys.readouterr().err
     assert not (tmp_path / "out").exists()
     assert signal.getsignal(signal.SIGTERM) is handler
+
+
+@pytest.mark.parametrize("before", ["empty", "earlier run"])
+def test_a_failure_while_writing_leaves_the_folder_as_it_was(tmp_path, capsys, monkeypatch,
+                                                             before):
+    """A folder the user made stays, even empty; an earlier run's files stay unchanged."""
+    import sim.figures
+
+    out = tmp_path / "out"
+    if before == "empty":
+        out.mkdir()
+    else:
+        assert reproduce(tmp_path, "--runs", "3") == 0
+    kept = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("a figure failed")
+
+    monkeypatch.setattr(sim.figures, "mean_focus", broken)
+    with pytest.raises(RuntimeError, match="a figure failed"):
+        reproduce(tmp_path, "--runs", "4", "--seed", "1")
+    assert out.is_dir() and {p.name: p.read_bytes() for p in out.iterdir()} == kept
+
+
+def test_a_failure_removes_only_the_folders_it_made(tmp_path, monkeypatch):
+    from sim.outputs import OutputDir, atomic_write_text
+
+    with pytest.raises(RuntimeError), OutputDir(tmp_path / "a" / "b" / "c") as out:
+        atomic_write_text(out.path("x.txt"), "x")
+        raise RuntimeError
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_fig3_marks_where_the_weight_passes_the_threshold():
+    from sim.figures import first_crossing
+
+    # w(n) = 1/(1 + 100 e^{-2n}): 0.968 at n = 4, 0.995 at 5; 0.353 at 2, 0.801 at 3
+    assert first_crossing(0.98, 10) == 5 and first_crossing(0.5, 10) == 3
+    assert first_crossing(1.0 - 1e-12, 10) is None
 
 
 def test_unwritable_output_is_refused_before_any_work(tmp_path, capsys):
