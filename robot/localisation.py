@@ -89,6 +89,10 @@ DEFAULT_ILD_BAND_EDGES_HZ = (1000.0, 1600.0, 2500.0, 4000.0, 6300.0)
 _DEFAULT_BAND_FS_HZ = 16000.0
 
 
+#: Fewest samples per ear in a frame the cue estimator takes.
+MIN_FRAME_SAMPLES = 32
+
+
 def _check_range(name: str, value, low: float, high: float) -> None:
     if not _is_number(value) or not low <= value <= high:
         raise ValueError(f"{name} must be a number in [{low}, {high}], got {value!r}")
@@ -120,12 +124,14 @@ class LocaliserConfig:
     itd_model : str
         ``"woodworth"`` or ``"kuhn"``.
     max_lag_s : float
-        GCC-PHAT lags searched, +-seconds, in [0.5 ms, 2 ms].
+        GCC-PHAT lags searched, +-seconds, in [0.5 ms, 2 ms], and beyond the head model's
+        largest ITD by two lag steps (a peak is an interior maximum of the grid).
     lag_points : int
         Lag grid points over ``[-max_lag_s, max_lag_s]``, odd, in [33, 1025]; parabolic
         interpolation refines between them.
     band_hz : tuple[float, float]
-        Frequency band of the GCC-PHAT, Hz; the upper edge is tapered over its top 20 %.
+        Frequency band of the GCC-PHAT, Hz, at least ``2 / frame_s`` wide (two FFT bins);
+        the upper edge is tapered over its top 20 %.
         The default, (100, 5000), ends at 5/16 of ``fs`` below 16 kHz (2.5 kHz at 8 kHz):
         the synthesis's fractional delays droop and err above ``fs/4``
         (:mod:`sim.binaural`): with the band to the Nyquist frequency a broadband source
@@ -148,7 +154,8 @@ class LocaliserConfig:
         more than twice this much of level range (i.e. once a silence has been heard).
     frame_s : float
         Frame length, seconds: the noise-floor window is counted in it, and a frame given
-        to :meth:`LocalisationExpert.process` has ``fs frame_s`` samples per ear.
+        to :meth:`LocalisationExpert.process` has ``fs frame_s`` samples per ear, at least
+        32.
     smoothing : float
         Recursive averaging of the GCC-PHAT function over frames, ``r <- s r + (1 - s)
         r_now``, in [0, 1): steadier peaks for simultaneous sources. The average lags the
@@ -206,6 +213,11 @@ class LocaliserConfig:
     def __post_init__(self):
         if not _is_number(self.fs) or not math.isfinite(self.fs) or self.fs < 8000.0:
             raise ValueError(f"fs must be at least 8000 Hz, got {self.fs!r}")
+        # bands given as lists or arrays held as tuples: the frozen config is a cache key
+        for name in ("band_hz", "ild_band_edges_hz"):
+            value = getattr(self, name)
+            if isinstance(value, (list, np.ndarray)):
+                object.__setattr__(self, name, tuple(float(v) for v in np.ravel(value)))
         # the default bands, set for 16 kHz, fitted to a lower rate (also when a config is
         # replaced with a new fs, as with_options does)
         nyquist = self.fs / 2
@@ -224,6 +236,18 @@ class LocaliserConfig:
         if (not _is_integer(self.lag_points) or not 33 <= self.lag_points <= 1025
                 or self.lag_points % 2 == 0):
             raise ValueError(f"lag_points must be an odd integer in [33, 1025], got {self.lag_points!r}")
+        # a peak is an interior maximum of the lag grid: the largest ITD of the head model
+        # needs a lag step or two inside it, or sources on the interaural axis give none
+        step = 2.0 * self.max_lag_s / (self.lag_points - 1)
+        widest = bm.max_itd(self.itd_model, self.head_radius_m, self.speed_of_sound_m_s)
+        if self.max_lag_s < widest + 2.0 * step:
+            raise ValueError(
+                f"max_lag_s must exceed the head model's largest ITD ({1e3 * widest:.3f} ms "
+                f"for head_radius_m = {self.head_radius_m:g}, {self.itd_model}) by two lag "
+                f"steps ({1e3 * step:.4f} ms each), got {1e3 * self.max_lag_s:g} ms: "
+                "sources near the interaural axis would give no peak")
+        if not (isinstance(self.band_hz, tuple) and len(self.band_hz) == 2):
+            raise ValueError(f"band_hz must be (low, high) in Hz, got {self.band_hz!r}")
         low, high = self.band_hz
         if not (_is_number(low) and _is_number(high) and 0.0 <= low < high <= self.fs / 2):
             raise ValueError(f"band_hz must be (low, high) with 0 <= low < high <= fs/2, "
@@ -242,6 +266,14 @@ class LocaliserConfig:
         _check_range("noise_floor_s", self.noise_floor_s, 0.0, 600.0)
         _check_range("noise_margin_db", self.noise_margin_db, 0.0, 40.0)
         _check_range("frame_s", self.frame_s, 1e-3, 1.0)
+        if self.fs * self.frame_s < MIN_FRAME_SAMPLES:
+            raise ValueError(f"frame_s must hold at least {MIN_FRAME_SAMPLES} samples at fs = "
+                             f"{self.fs:g} Hz, got {self.frame_s!r} s "
+                             f"({self.fs * self.frame_s:g} samples)")
+        # the FFT's bins are at most 1/frame_s apart: a narrower band may hold none
+        if high - low < 2.0 / self.frame_s:
+            raise ValueError(f"band_hz must span at least two FFT bins, 2/frame_s = "
+                             f"{2.0 / self.frame_s:g} Hz, got {self.band_hz!r}")
         if not _is_number(self.smoothing) or not 0.0 <= self.smoothing < 1.0:
             raise ValueError(f"smoothing must be in [0, 1), got {self.smoothing!r}")
         _check_range("turn_locate", self.turn_locate, 0.0, math.pi)
@@ -624,8 +656,9 @@ class CueEstimator:
         """
         cfg = self.config
         x = np.asarray(ear_signals, dtype=float)
-        if x.ndim != 2 or x.shape[0] != 2 or x.shape[1] < 32:
-            raise ValueError(f"ear_signals must have shape (2, n) with n >= 32, got {x.shape}")
+        if x.ndim != 2 or x.shape[0] != 2 or x.shape[1] < MIN_FRAME_SAMPLES:
+            raise ValueError(f"ear_signals must have shape (2, n) with n >= {MIN_FRAME_SAMPLES}, "
+                             f"got {x.shape}")
         # mean square (as np.mean sums); finite unless a sample is not (or squares overflow)
         power = float(np.add.reduce(x * x, axis=None)) / x.size
         if not math.isfinite(power):

@@ -420,6 +420,28 @@ def test_bad_input_is_named():
         TrackerConfig(confirm_hits=6, confirm_window=5)
 
 
+@pytest.mark.parametrize("option, message", [
+    # a source on the interaural axis (0.656 ms) would give no interior peak, silently
+    ({"max_lag_s": 0.5e-3}, r"largest ITD \(0.656 ms for head_radius_m = 0.0875"),
+    ({"head_radius_m": 0.15}, r"largest ITD \(1.124 ms"),
+    # no FFT bin in the band: an IndexError at the first frame
+    ({"band_hz": (100.0, 120.0)}, "at least two FFT bins, 2/frame_s = 100 Hz"),
+    # 16 samples a frame: every frame refused at process()
+    ({"frame_s": 1e-3}, "at least 32 samples at fs = 16000 Hz, got 0.001 s"),
+    ({"band_hz": (100.0, 2000.0, 4000.0)}, r"band_hz must be \(low, high\)"),
+])
+def test_a_config_that_cannot_work_is_refused_when_made(option, message):
+    with pytest.raises(ValueError, match=message):
+        LocaliserConfig(**option)
+
+
+def test_bands_given_as_lists_are_held_as_tuples():
+    # the frozen config is a cache key: a list made it unhashable at the first frame
+    config = LocaliserConfig(band_hz=[200, 4000], ild_band_edges_hz=np.array([500.0, 2000.0]))
+    assert config.band_hz == (200.0, 4000.0) and config.ild_band_edges_hz == (500.0, 2000.0)
+    assert LocalisationExpert(config).process(np.zeros((2, N)), 0.0).tracks == ()
+
+
 def test_estimator_is_independent_of_the_tracker():
     estimator = CueEstimator()
     frames = run([10], frames=5)
