@@ -452,7 +452,7 @@ class CoSimulation:
                                  sound_seed.spawn(scenario.n_objects))
         self.renderer = BinauralRenderer(
             scenario.n_objects,
-            BinauralConfig(fs=config.fs, snr_db=config.snr_db,
+            BinauralConfig(fs=config.fs, frame_s=scenario.frame_s, snr_db=config.snr_db,
                            snr_reference_db_spl=config.snr_reference_db_spl),
             np.random.default_rng(noise_seed))
         self.localiser = self.oracle = None
@@ -708,6 +708,17 @@ def run_streams(seed: np.random.SeedSequence) -> tuple[np.random.SeedSequence, .
 def frame_samples(scenario: Scenario, config: CosimConfig) -> int:
     """Audio samples per frame."""
     return int(round(config.fs * scenario.frame_s))
+
+
+def check_frame(scenario: Scenario, config: CosimConfig) -> None:
+    """Raise ``ValueError`` when the loop cannot run the scenario's frames at ``config.fs``:
+    a frame that is not a whole number of samples (the audio would drift from the frame
+    clock), or one outside what the localisation expert takes (1 ms to 1 s, at least 32
+    samples). The same checks as :class:`CoSimulation` makes, before any run."""
+    BinauralConfig(fs=config.fs, frame_s=scenario.frame_s)
+    if config.localiser != "oracle":
+        LocalisationExpert.with_options(config.localisation, config.tracking, fs=config.fs,
+                                        frame_s=scenario.frame_s)
 
 
 def sound_activity(scenario: Scenario, config: CosimConfig,

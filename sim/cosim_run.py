@@ -490,7 +490,7 @@ def _validate(args):
         raise InputError("command line", "--video", f"{scenario.source} has no visual modality: "
                          "without a visual expert the loop draws no camera images to show")
     check_writable(args.out, files=_products(args.out))
-    from sim.cosim import _one_rate
+    from sim.cosim import _one_rate, check_frame
 
     config = CosimConfig(model=model, camera_every=args.camera_every, localiser=args.localiser,
                          localisation=localisation, tracking=tracking)
@@ -500,6 +500,11 @@ def _validate(args):
             _one_rate(rates[:, m], modality)
     except ValueError as error:
         raise InputError(scenario.source, "error_rates", str(error)) from None
+    try:
+        check_frame(scenario, config)
+    except ValueError as error:
+        raise InputError(scenario.source, "frame_s", f"{scenario.frame_s:g} s cannot be "
+                         f"co-simulated at {config.fs:g} Hz: {error}") from None
     return scenario, strategies, config, model
 
 

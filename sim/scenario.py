@@ -399,7 +399,7 @@ def parse_scenario(raw: Any, source: str = "<scenario>") -> Scenario:
     fov_deg = r.number(raw.get("field_of_view_deg", 60.0), "field_of_view_deg",
                        low=0.0, high=360.0, low_open=True)
 
-    head = raw.get("head", {}) or {}
+    head = scene.or_empty(raw.get("head"))
     r.mapping(head, "head", {"rest_azimuth_deg", "max_speed_deg_s"})
     rest = math.radians(r.number(head.get("rest_azimuth_deg", 0.0), "head.rest_azimuth_deg",
                                  low=-180.0, high=180.0))
@@ -408,7 +408,7 @@ def parse_scenario(raw: Any, source: str = "<scenario>") -> Scenario:
         speed = math.radians(r.number(speed, "head.max_speed_deg_s", low=0.0, low_open=True))
 
     modalities = _parse_modalities(r, raw["modalities"])
-    global_rates = _parse_error_rates(r, raw.get("error_rates", {}) or {}, modalities)
+    global_rates = _parse_error_rates(r, scene.or_empty(raw.get("error_rates")), modalities)
     world = scene.parse_world(raw.get("world"), r, field_of_view_deg=fov_deg)
 
     objects_raw = r.sequence(raw["objects"], "objects")
@@ -479,7 +479,7 @@ def _parse_error_rates(r: _Reader, raw: Any, modalities, where: str = "error_rat
             r.mapping(value, here, {"default", "per_label"})
             if "default" in value:
                 table[m, :] = check_rate(value["default"], r.source, f"{here}.default")
-            per_label = value.get("per_label", {}) or {}
+            per_label = scene.or_empty(value.get("per_label"))
             r.mapping(per_label, f"{here}.per_label", set(modalities[m].labels[1:]))
             for label, rate in per_label.items():
                 table[m, modalities[m].index(label)] = check_rate(
@@ -519,7 +519,7 @@ def _parse_object(r: _Reader, raw: Any, where: str, n_frames: int, modalities,
 
     names = {m.name for m in modalities}
     labels_raw = r.mapping(raw["labels"], f"{where}.labels", names)
-    no_label_raw = r.mapping(raw.get("no_label", {}) or {}, f"{where}.no_label", names)
+    no_label_raw = r.mapping(scene.or_empty(raw.get("no_label")), f"{where}.no_label", names)
     tracks = []
     for modality in modalities:
         track = np.zeros(n_frames, dtype=np.int64)
@@ -534,7 +534,7 @@ def _parse_object(r: _Reader, raw: Any, where: str, n_frames: int, modalities,
         track.setflags(write=False)
         tracks.append(track)
 
-    rates = _parse_error_rates(r, raw.get("error_rates", {}) or {}, modalities,
+    rates = _parse_error_rates(r, scene.or_empty(raw.get("error_rates")), modalities,
                                f"{where}.error_rates", base=global_rates)
     rates.setflags(write=False)
     body = scene.parse_body(raw.get("body"), r, f"{where}.body", azimuth=azimuth,

@@ -92,6 +92,10 @@ _WORLD_FIELDS = {"robot_x_m", "robot_y_m", "default_distance_m", "floor_rgb",
 _CAMERA_FIELDS = {"width_px", "height_px", "horizontal_fov_deg", "every_n_frames"}
 #: The widest field of view the head camera can be drawn with, degrees.
 MAX_CAMERA_FOV_DEG = 170.0
+#: Farthest a body may stand from the robot, m (horizontally): the binaural synthesis
+#: hears sources up to 20 m away (``sim.binaural.BinauralConfig.max_distance_m``) and the
+#: head camera draws to 20 m; the margin keeps a body's mouth and flames within them.
+MAX_BODY_DISTANCE_M = 19.5
 _BODY_FIELDS = {"kind", "distance_m", "x_m", "y_m", "height_m", "radius_m", "appearance",
                 "motion", "levels_db_spl"}
 _APPEARANCE_FIELDS = {"rgb", "skin_rgb", "trousers_rgb"}
@@ -316,16 +320,17 @@ def parse_world(raw: dict | None, reader, where: str = "world",
     field_of_view_deg : float, optional
         The scenario's ``field_of_view_deg``.
     """
-    defaults = WorldSpec()
-    if field_of_view_deg is not None and field_of_view_deg <= MAX_CAMERA_FOV_DEG:
-        defaults = replace(defaults, camera_horizontal_fov=math.radians(field_of_view_deg))
+    defaults = default_world(field_of_view_deg)
     if raw is None:
         return defaults
     reader.mapping(raw, where, _WORLD_FIELDS)
-    camera = raw.get("camera") or {}
+    camera = or_empty(raw.get("camera"))
     reader.mapping(camera, f"{where}.camera", _CAMERA_FIELDS)
+    # (the scenario's field_of_view_deg when the camera does not set its own)
+    fov_field = (f"{where}.camera.horizontal_fov_deg" if "horizontal_fov_deg" in camera
+                 else "field_of_view_deg")
     fov_deg = reader.number(camera.get("horizontal_fov_deg", math.degrees(defaults.camera_horizontal_fov)),
-                            f"{where}.camera.horizontal_fov_deg", low=1.0, high=MAX_CAMERA_FOV_DEG)
+                            fov_field, low=1.0, high=MAX_CAMERA_FOV_DEG)
     if field_of_view_deg is not None and "horizontal_fov_deg" in camera \
             and not math.isclose(fov_deg, field_of_view_deg):
         reader.fail(f"{where}.camera.horizontal_fov_deg",
@@ -397,8 +402,9 @@ def parse_body(raw: dict | None, reader, where: str, *, azimuth: float,
         motion, waypoint_fields = _motion(reader, raw["motion"], f"{where}.motion", position,
                                           present, frame_s, world)
         fields += waypoint_fields
-    levels = raw.get("levels_db_spl") or {}
-    reader.mapping(levels, f"{where}.levels_db_spl", set(map(str, levels)))
+    levels = or_empty(raw.get("levels_db_spl"))
+    reader.mapping(levels, f"{where}.levels_db_spl",
+                   set(map(str, levels)) if isinstance(levels, dict) else set())
     levels_db_spl = tuple(
         (str(name), reader.number(value, f"{where}.levels_db_spl.{name}", low=0.0, high=140.0))
         for name, value in levels.items())
@@ -488,18 +494,64 @@ def _check_azimuths(reader, objects, explicit, world: WorldSpec) -> None:
                         "at most")
 
 
+def or_empty(value):
+    """An optional mapping's value: ``{}`` when left out or null, else as written (a 0 or
+    a list is then refused as not a mapping, rather than taken for the defaults)."""
+    return {} if value is None else value
+
+
+def default_world(field_of_view_deg: float | None = None) -> WorldSpec:
+    """The world of a scenario without ``world:``: the defaults, the camera's field of
+    view the scenario's ``field_of_view_deg`` when a camera can have it (at most 170°)."""
+    defaults = WorldSpec()
+    if field_of_view_deg is not None and field_of_view_deg <= MAX_CAMERA_FOV_DEG:
+        defaults = replace(defaults, camera_horizontal_fov=math.radians(field_of_view_deg))
+    return defaults
+
+
 def resolve_scene(scenario) -> tuple[WorldSpec, tuple[BodySpec, ...]]:
     """The world and one body per object of any scenario, defaults filled in.
 
-    For a label-level scenario the default bodies are not checked for overlaps (two
-    objects at the same azimuth then stand in each other).
+    A label-level scenario's default bodies are checked by :func:`check_default_bodies`,
+    not here.
     """
-    world = scenario.world if scenario.world is not None else WorldSpec()
+    world = (scenario.world if scenario.world is not None
+             else default_world(math.degrees(scenario.field_of_view)))
     bodies = tuple(
         o.body if o.body is not None else default_body(
             kind_from_labels(scenario.modalities, o.labels), o.azimuth, world, k)
         for k, o in enumerate(scenario.objects))
     return world, bodies
+
+
+def check_default_bodies(scenario) -> None:
+    """Refuse a label-level scenario whose default bodies cannot stand where the
+    co-simulation would build them: in each other, or in the robot. (A physical
+    scenario's bodies are checked when it is read.)
+
+    Raises
+    ------
+    InputError
+        Naming the scenario's file and the object.
+    """
+    if scenario.world is not None:
+        return
+    from sim.errors import InputError
+    from sim.scenario import _Reader
+
+    reader = _Reader(scenario.source)
+    world, bodies = resolve_scene(scenario)
+    objects = [replace(o, body=body) for o, body in zip(scenario.objects, bodies)]
+    try:
+        for k, o in enumerate(objects):
+            _check_clear_of_robot(reader, o.body, [f"objects[{k}] (default body)"], world)
+        _check_overlaps(reader, objects, [False] * len(objects), scenario.n_frames,
+                        scenario.frame_s)
+    except InputError as error:
+        raise InputError(error.source, error.field, f"{error.problem} (without world: or "
+                         f"body:, every object stands {world.default_distance:g} m from the "
+                         "robot at its azimuth; give it a body: with distance_m, or move "
+                         "it)") from None
 
 
 def _position(reader, raw: dict, where: str, azimuth: float, world: WorldSpec):
@@ -623,6 +675,11 @@ def _check_clear_of_robot(reader, body: BodySpec, fields: list[str], world: Worl
     keep_out = FOOTPRINT_RADIUS_M + ROBOT_CLEARANCE_M + body.radius
     half_room = np.asarray(world.room_size, dtype=float) / 2 - body.radius
     for k, field in enumerate(fields):
+        far = float(np.hypot(*(path[k] - robot)))
+        if far > MAX_BODY_DISTANCE_M:
+            reader.fail(field, f"puts the body {far:.2f} m from the robot, farther than the "
+                        f"{MAX_BODY_DISTANCE_M:g} m the robot hears and sees (its ears take "
+                        "sources up to 20 m away, its camera draws to 20 m)")
         if world.room_size[0] > 0 and (np.abs(path[k] - robot) > half_room).any():
             reader.fail(field, f"puts the body (radius {body.radius:g} m) at x = {path[k][0]:.2f} "
                         f"m, y = {path[k][1]:.2f} m, through the walls of the "

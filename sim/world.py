@@ -144,8 +144,10 @@ class _SceneBody:
 
 def check_physical(scenario: Scenario, spec: scene.WorldSpec | None) -> None:
     """Refuse, naming the scenario's field, what the label level takes and the robot
-    cannot do: a head faster than the neck's velocity limit, and (``spec``: the camera
-    the world would build) a field of view other than the camera's."""
+    cannot do: a head faster than the neck's velocity limit, default bodies that would
+    stand in each other or in the robot (:func:`sim.scene.check_default_bodies`), and
+    (``spec``: the camera the world would build) a field of view other than the
+    camera's."""
     limit = yaw_joint_limits().velocity
     if scenario.max_speed is not None and scenario.max_speed > limit:
         raise InputError(scenario.source, "head.max_speed_deg_s",
@@ -153,6 +155,7 @@ def check_physical(scenario: Scenario, spec: scene.WorldSpec | None) -> None:
                          f"robot's neck turns (at most {math.degrees(limit):.0f}°/s, the URDF's "
                          "velocity limit); the label level takes any speed, the "
                          "co-simulation's head at most that")
+    scene.check_default_bodies(scenario)
     if spec is not None and not math.isclose(scenario.field_of_view, spec.camera_horizontal_fov):
         fov, camera = math.degrees(scenario.field_of_view), math.degrees(spec.camera_horizontal_fov)
         why = (f"is wider than the head camera can be drawn with (at most "

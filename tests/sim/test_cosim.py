@@ -637,6 +637,54 @@ def test_what_the_robot_cannot_do_is_refused_before_any_run(tmp_path, capsys, wo
     assert not (tmp_path / "out").exists()
 
 
+def _label_level(**changes):
+    """SHORT without its world: a label-level scenario, which cosim gives default bodies."""
+    raw = copy.deepcopy(SHORT)
+    del raw["world"]
+    raw.update(changes)
+    return raw
+
+
+@pytest.mark.parametrize("raw, message", [
+    # the audio would drift from the frame clock (196.8 samples a frame at 16 kHz)
+    (dict(SHORT, frame_s=0.0123), "frame_s: 0.0123 s cannot be co-simulated at 16000 Hz: "
+     "frame_s * fs must be a whole number of samples"),
+    # beyond the localisation expert's range: a traceback from inside the first run before
+    (dict(SHORT, frame_s=2.0), "frame_s: 2 s cannot be co-simulated at 16000 Hz: frame_s "),
+    # without world:, the default bodies of two objects 2° apart stand in each other
+    (_label_level(objects=[dict(SHORT["objects"][0]), dict(SHORT["objects"][1], azimuth_deg=62)]),
+     "objects[1].body (default): overlaps objects[0] (talker) at frame 60"),
+])
+def test_a_scenario_the_loop_cannot_run_is_refused_before_any_run(tmp_path, capsys, raw, message):
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(raw))
+    assert cosim(tmp_path, path, "--runs", "1") == 2
+    assert f"{path}: {message}" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_label_level_scenario_takes_its_field_of_view_for_the_camera(tmp_path):
+    # refused before: "field_of_view_deg: 90° differs from the head camera's (60°)"
+    from sim.world import World
+
+    world = World(parse_scenario(_label_level(field_of_view_deg=90), "wide.yaml"),
+                  np.random.default_rng(0))
+    try:
+        assert world.head.camera.horizontal_fov == pytest.approx(np.radians(90))
+    finally:
+        world.close()
+
+
+def test_a_body_beyond_what_the_robot_hears_is_refused_when_read():
+    from sim.errors import InputError
+
+    far = copy.deepcopy(SHORT)
+    far["objects"][0]["body"] = {"kind": "person", "distance_m": 30.0}
+    with pytest.raises(InputError, match=r"objects\[0\]\.body\.distance_m: puts the body "
+                                         r"30\.00 m from the robot, farther than the 19\.5 m"):
+        parse_scenario(far, "far.yaml")
+
+
 def test_an_error_made_in_a_worker_process_reaches_the_main_process_whole():
     import pickle
 

@@ -152,6 +152,14 @@ def ideal_before_the_fire(raw):
     raw["ideal"][1][0] = 800          # the fire ignites at 900
 
 
+def zero_for_a_mapping(raw):
+    raw["objects"][0]["error_rates"] = 0    # was taken for "left out": the global rates
+
+
+def narrow_field_of_view(raw):
+    raw["field_of_view_deg"] = 0.5          # was named world.camera.horizontal_fov_deg
+
+
 @pytest.mark.parametrize("change, field, problem", [
     (set_label, "objects[0].labels.audio[0][2] (label)", "unknown label 'singing'"),
     (negative_interval, "objects[1].present[0] (start frame)", "must be >= 0, got -5"),
@@ -161,6 +169,8 @@ def ideal_before_the_fire(raw):
     (wrong_type, "n_frames", "must be an integer, got 'two thousand'"),
     (ideal_before_the_fire, "ideal[1]",
      "faces object 3 over [800, 1500), but it is present over [900, 2000) only"),
+    (zero_for_a_mapping, "objects[0].error_rates", "must be a mapping, got int"),
+    (narrow_field_of_view, "field_of_view_deg", "must be >= 1, got 0.5"),
 ])
 def test_bad_scenario_one_clear_message_exit_2_nothing_written(tmp_path, capsys, change, field, problem):
     path = write_variant(tmp_path, change)
