@@ -39,15 +39,18 @@ Definitions
   *Peaks* (``raw_peak_fraction``): the share of the sounding source-frames given a
   matched peak.
 - *Tracked error*: ``|wrap(azimuth_track - azimuth_true)|`` of the track matched to each
-  source (Hungarian assignment), degrees; a source with no track within 30 degrees counts as
+  source (Hungarian assignment: the most sources with a track within 30 degrees, then the
+  least total error), degrees; a source with no track within 30 degrees counts as
   missed, not as an error. Every frame from 0.5 s on is scored, a talker's pauses
   included: the tracker keeps a track through a silence (``TrackerConfig.max_silence_s``),
   so a talker is *found* in a pause when the track it left is within 30 degrees, and a
   talker not heard yet is missed.
 - *Front/back confusion*: at the end of the run, the source's track is nearer the mirror
   image of the source about the head's interaural axis than the source itself. Each
-  source's track is found one to one (the assignment of least total distance to the
-  sources or their mirror images), within 30 degrees; a source with none is missed, not
+  source's track is found one to one, within 30 degrees of the source or of its mirror
+  image: the assignment scores the most sources, then takes a track on a source's side
+  before one on its image's (a source that has a track of its own is not scored on a
+  ghost at its image), then the least total distance. A source with none is missed, not
   scored, and no source is scored on another's track. Sources within 10 degrees of the
   axis (mirror within 20 degrees) are left out. A track that no
   turn has settled reports the candidate in front of the head, so with a still head every
@@ -61,8 +64,10 @@ Definitions
   is either a settled track's wrong decision or an unsettled track's candidate in front
   of a source behind the head; the two columns tell them apart (none is settled with a
   still head).
-- *False tracks*: confirmed tracks at the end of a run farther than 30 degrees from every
-  source and from every source's mirror image, per run. The same is counted in runs of
+- *False tracks*: confirmed tracks at the end of a run that are no source's track (as
+  assigned for the front/back scoring) and are farther than 30 degrees from every source,
+  per run: a ghost at the mirror image of a source that has its own track is one (the
+  mirror of a source within 10 degrees of the axis, its neighbour, is not counted). The same is counted in runs of
   the diffuse noise alone (``noise_only_false_tracks_per_run``, one value per SNR's noise
   level): GCC-PHAT is level-invariant, and stationary noise is not heard as silence (the
   level gate learns a noise floor only from a change of level), so the noise gives
@@ -197,6 +202,11 @@ TRACK_FROM_S = 0.5
 MATCH_RADIUS = float(np.deg2rad(30.0))
 #: Sources this close to the interaural axis are left out of front/back scoring, radians.
 AXIS_MARGIN = float(np.deg2rad(10.0))
+# Assignment costs: a pair beyond MATCH_RADIUS costs more than any set of pairs within it
+# (at most 8 sources of at most pi each, plus their side penalties), and a track on a
+# source's mirror-image side more than any on the source's side.
+_SIDE_PENALTY = 10.0 * np.pi
+_OUT_OF_REACH = 1e3 * np.pi
 #: Runs of the diffuse noise alone, per SNR's noise level (the false tracks it gives).
 NOISE_ONLY_RUNS = 6
 #: A source sounds in a frame when the level it emits in the frame is at most this far
@@ -346,30 +356,44 @@ def run_trial(trial: Trial, rng: np.random.Generator, *,
             total += azimuths.size
     confusions = scored = settled = settled_wrong = false_tracks = 0
     if frame is not None:
-        places = np.concatenate([azimuths, bm.mirror_azimuth(azimuths, yaw)])
-        for track in frame.tracks:
-            if not (np.abs(bm.wrap_angle(track.azimuth_world - places)) <= MATCH_RADIUS).any():
-                false_tracks += 1
+        on_axis = np.array([abs(abs(_lateral(a, yaw)) - np.pi / 2) < AXIS_MARGIN
+                            for a in azimuths], dtype=bool)
         # each source's track: one each, within MATCH_RADIUS of the source or its mirror
         # image (a source without one is missed, not scored: it has no side to be on)
-        scorable = [a for a in azimuths
-                    if abs(abs(_lateral(a, yaw)) - np.pi / 2) >= AXIS_MARGIN]
+        scorable = [a for a, axis in zip(azimuths, on_axis) if not axis]
+        sources_track = np.zeros(len(frame.tracks), dtype=bool)
         if scorable and frame.tracks:
             sources = np.array(scorable)
             mirrors = bm.mirror_azimuth(sources, yaw)
             estimates = np.array([tr.azimuth_world for tr in frame.tracks])
             to_source = np.abs(bm.wrap_angle(estimates[:, None] - sources[None, :]))
             to_mirror = np.abs(bm.wrap_angle(estimates[:, None] - mirrors[None, :]))
-            cost = np.minimum(to_source, to_mirror)
+            nearer = np.minimum(to_source, to_mirror)
+            wrong_side = to_mirror < to_source
+            # the most sources scored, then a track on the source's side before one on its
+            # mirror image's (a source with a track of its own is not scored on a ghost at
+            # its image), then the least distance
+            cost = np.where(nearer <= MATCH_RADIUS, nearer + _SIDE_PENALTY * wrong_side,
+                            _OUT_OF_REACH)
             for k, j in zip(*linear_sum_assignment(cost)):
-                if cost[k, j] > MATCH_RADIUS:
+                if nearer[k, j] > MATCH_RADIUS:
                     continue
                 scored += 1
-                confused = bool(to_mirror[k, j] < to_source[k, j])
+                sources_track[k] = True
+                confused = bool(wrong_side[k, j])
                 confusions += confused
                 if frame.tracks[k].front_back_resolved:
                     settled += 1
                     settled_wrong += confused
+        # false: a track that is no source's (by the assignment above) and is farther than
+        # MATCH_RADIUS from every source (a ghost at the mirror image of a source that has
+        # its own track is one), or from the mirror of a source on the axis (left out of
+        # the scoring above: its image is its neighbour)
+        places = np.concatenate([azimuths, bm.mirror_azimuth(azimuths[on_axis], yaw)])
+        for track, own in zip(frame.tracks, sources_track):
+            if not own and not (np.abs(bm.wrap_angle(track.azimuth_world - places))
+                                <= MATCH_RADIUS).any():
+                false_tracks += 1
     return {"raw_errors": raw_errors, "raw_sounding": sounding_frames,
             "tracked_errors": tracked_errors, "tracked_missed": missed, "tracked_total": total,
             "confusions": confusions, "scored": scored, "settled": settled,
@@ -378,12 +402,18 @@ def run_trial(trial: Trial, rng: np.random.Generator, *,
 
 
 def _match_tracks(tracks, azimuths: np.ndarray) -> tuple[list[float], int]:
+    """The error of each source's track, one to one within :data:`MATCH_RADIUS` (the most
+    sources found, then the least total error), degrees; and how many sources have none."""
     if not tracks:
         return [], azimuths.size
     estimates = np.array([tr.azimuth_world for tr in tracks])
-    cost = np.abs(bm.wrap_angle(estimates[:, None] - azimuths[None, :]))
+    error = np.abs(bm.wrap_angle(estimates[:, None] - azimuths[None, :]))
+    # pairs beyond the radius cost more than any set of pairs within it: an assignment
+    # of least total distance could otherwise leave a source 0.3° from a track unfound
+    cost = np.where(error <= MATCH_RADIUS, error, _OUT_OF_REACH)
     rows, cols = linear_sum_assignment(cost)
-    errors = [float(np.rad2deg(cost[r, c])) for r, c in zip(rows, cols) if cost[r, c] <= MATCH_RADIUS]
+    errors = [float(np.rad2deg(error[r, c])) for r, c in zip(rows, cols)
+              if error[r, c] <= MATCH_RADIUS]
     return errors, azimuths.size - len(errors)
 
 
@@ -738,11 +768,13 @@ def format_table(rows: list[dict]) -> str:
         "found: the track matched to each source in every frame from 0.5 s, pauses included "
         "(the tracker keeps a track through a pause); a source is found when a track is within "
         "30°. front/back: tracks nearer the source's mirror image than the source at the end "
-        "of the run, of n sources with a track within 30° of them or their image, one each "
+        "of the run, of n sources with a track within 30° of them or their image, one each, "
+        "a track on the source's side first "
         "(with a still head, the share behind it); settled: the share "
         "of them whose track a turn has settled, wrong: of those, the share on the wrong side "
-        "(the other wrong sides are unsettled tracks of sources behind). false/run: tracks 30° "
-        "from every source and mirror image at the end of a run. synthesis: the head the ear "
+        "(the other wrong sides are unsettled tracks of sources behind). false/run: tracks at the "
+        "end of a run that are no source's and 30° from every source (a ghost at a source's "
+        "image included). synthesis: the head the ear "
         "signals are made with (the expert inverts the matched one throughout). Anechoic; the "
         "RMS cells' 95 % intervals are in localisation.json.", width=len(header))
     return "\n".join(lines)

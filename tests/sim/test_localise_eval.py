@@ -37,17 +37,8 @@ def test_a_still_head_settles_no_side_and_reports_a_source_behind_on_the_wrong_o
     assert result["confusions"] == 1    # the unsettled track's candidate in front
 
 
-@pytest.mark.parametrize("sources_deg, tracks_deg, scored, confusions", [
-    ([150.0], [], 0, 0),                   # no track: missed, not scored
-    ([150.0], [150.0], 1, 0),
-    ([150.0], [30.0], 1, 1),               # its mirror image through the axis
-    ([150.0, 60.0], [60.0], 1, 0),         # the source behind is not scored on the other's
-    ([150.0, 60.0], [150.0, 60.0], 2, 0),
-    ([150.0, 60.0], [100.0], 1, 1),        # 20° from 60°'s image (120°), 50° from 150°'s
-    ([150.0, 60.0], [-60.0], 0, 0),        # a false track, far from both and their images
-])
-def test_each_source_is_scored_on_its_own_track(monkeypatch, sources_deg, tracks_deg, scored,
-                                                confusions):
+def _given_tracks(monkeypatch, tracks_deg):
+    """Replace the expert by one that reports the tracks given, settled, every frame."""
     from robot.localisation import FrameEstimate, LocalisationFrame, Track
 
     class Tracks:
@@ -65,10 +56,40 @@ def test_each_source_is_scored_on_its_own_track(monkeypatch, sources_deg, tracks
                                                            np.nan, 60.0))
 
     monkeypatch.setattr(localise_eval, "LocalisationExpert", Tracks)
+
+
+@pytest.mark.parametrize("sources_deg, tracks_deg, scored, confusions, false_tracks", [
+    ([150.0], [], 0, 0, 0),                   # no track: missed, not scored
+    ([150.0], [150.0], 1, 0, 0),
+    ([150.0], [30.0], 1, 1, 0),               # its mirror image through the axis
+    ([150.0, 60.0], [60.0], 1, 0, 0),         # the source behind is not scored on the other's
+    ([150.0, 60.0], [150.0, 60.0], 2, 0, 0),
+    ([150.0, 60.0], [100.0], 1, 1, 0),        # 20° from 60°'s image (120°), 50° from 150°'s
+    ([150.0, 60.0], [-60.0], 0, 0, 1),        # far from both and their images
+    # a track on the source, 7° off, and a ghost 2° from its image: the source is scored
+    # on its own track, and the ghost is a false track (it was scored, as the nearer)
+    ([150.0], [157.0, 28.0], 1, 0, 1),
+    ([88.0], [90.0, 95.0], 0, 0, 0),          # on the axis: not scored, its image no false
+])
+def test_each_source_is_scored_on_its_own_track(monkeypatch, sources_deg, tracks_deg, scored,
+                                                confusions, false_tracks):
+    _given_tracks(monkeypatch, tracks_deg)
     trial = localise_eval.Trial(tuple(np.deg2rad(sources_deg)), 20.0, 0, 0.2)
     result = localise_eval.run_trial(trial, np.random.default_rng(0))
     assert (result["scored"], result["confusions"]) == (scored, confusions)
     assert result["settled"] == scored and result["settled_wrong"] == confusions
+    assert result["false_tracks"] == false_tracks
+
+
+def test_a_source_with_a_track_beside_it_is_found(monkeypatch):
+    # sources at 0° and 40°, tracks at 39° and 100°: the pairing of least total distance
+    # (39° → 0°, 100° → 40°: 99°) found neither; 39° → 40° finds one
+    _given_tracks(monkeypatch, [39.0, 100.0])
+    trial = localise_eval.Trial(tuple(np.deg2rad([0.0, 40.0])), 20.0, 0, 0.8)   # 0.5 s on
+    result = localise_eval.run_trial(trial, np.random.default_rng(0))
+    assert result["tracked_total"] > 0
+    assert result["tracked_missed"] == result["tracked_total"] // 2
+    np.testing.assert_allclose(result["tracked_errors"], 1.0, atol=1e-9)
 
 
 def test_the_noise_alone_is_scored_for_its_false_tracks():
