@@ -383,6 +383,11 @@ def test_same_input_same_output():
     a = run([20, -60], frames=15)
     b = run([20, -60], frames=15)
     assert [f.tracks for f in a] == [f.tracks for f in b]
+    # ... and they are tracks of the two sources, not two empty lists
+    for source in (20, -60):
+        assert any(abs(t.azimuth_world_deg - source) < 3 for t in a[-1].tracks)
+    other = run([20, -60], frames=15, seed=1)
+    assert [f.tracks for f in other] != [f.tracks for f in a]
 
 
 def test_talking_source_is_tracked():
@@ -443,9 +448,24 @@ def test_bands_given_as_lists_are_held_as_tuples():
 
 
 def test_estimator_is_independent_of_the_tracker():
+    # the expert's cues are its cue estimator's alone: a standalone estimator given the
+    # same ears and yaws (the head turning) gives the same estimates to the bit
+    expert = LocalisationExpert()
+    heard = []
+    inner = expert.process
+
+    def process(ears, yaw):
+        heard.append((np.array(ears), yaw))
+        return inner(ears, yaw)
+
+    expert.process = process
+    frames = run([10, -50], frames=12, yaw_of=lambda k: 0.02 * k, expert=expert)
     estimator = CueEstimator()
-    frames = run([10], frames=5)
-    assert frames[-1].estimate.itd_s.size == 1
+    for (ears, yaw), frame in zip(heard, frames, strict=True):
+        alone = estimator.estimate(ears, yaw)
+        for field in ("itd_s", "lateral", "strength", "ild_db"):
+            np.testing.assert_array_equal(getattr(alone, field), getattr(frame.estimate, field))
+    assert frames[-1].estimate.itd_s.size == 2
     assert estimator.estimate(np.zeros((2, N))).itd_s.size == 0
 
 

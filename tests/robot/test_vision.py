@@ -194,6 +194,10 @@ def test_the_expert_injects_errors_at_its_epsilon_and_is_deterministic(side_by_s
     assert np.array_equal(runs[0], runs[1])
     wrong = np.mean(runs[0] != np.array([1, 2]))
     assert 0.33 < wrong < 0.47
+    # a wrong label is any other, the empty one included (Eq. 11-12): for a person, the
+    # empty label or fire, half each (about 320 wrong labels: 0.5 +- 0.03)
+    errors = runs[0][runs[0] != np.array([1, 2])]
+    assert 0.4 < np.mean(errors == 0) < 0.6
 
 
 @pytest.mark.parametrize("image, message", [

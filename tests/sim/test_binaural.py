@@ -291,12 +291,25 @@ def test_sofa_hrirs_render_the_measured_delays(tmp_path):
 
 def test_noise_drawn_row_by_row_is_one_draw_of_both_rows():
     # the renderer draws its two white noises straight into their rows of the block, one
-    # row after the other: the numbers of one (2, n) draw, in the same order
+    # row after the other: the numbers of one (2, n) draw, in the same order (numpy's)
     rows = np.empty((2, N))
     drawn = np.random.default_rng(3)
     for row in rows:
         drawn.standard_normal(out=row)
     assert rows.tobytes() == np.random.default_rng(3).standard_normal((2, N)).tobytes()
+    # and the renderer's stream gives one (2, n) draw a frame to its noise, nothing else,
+    # with or without a source: the same seed, the same noise, whatever the scene
+    for n_sources in (0, 1):
+        rng = np.random.default_rng(3)
+        renderer = BinauralRenderer(n_sources, BinauralConfig(snr_db=20.0), rng)
+        mics, rotation = yaw_head_pose(0.0)
+        signals, positions = np.ones((n_sources, N)), np.tile([[2.0, 0.0, 0.0]], (n_sources, 1))
+        ears = [renderer.render_frame(signals, positions, mics, rotation) for _ in range(3)]
+        reference = np.random.default_rng(3)
+        for _ in range(3):
+            reference.standard_normal((2, N))
+        assert rng.bit_generator.state == reference.bit_generator.state
+        assert np.all(np.std(ears[-1], axis=1) > 0) and not np.allclose(*ears[-1])
 
 
 @pytest.mark.parametrize("rows, samples, n_fft", [(2, 320, 512), (6, 384, 512), (10, 384, 512),

@@ -973,3 +973,19 @@ def test_a_head_passing_the_fire_on_a_turn_elsewhere_does_not_face_it():
     assert elsewhere["fire_turn_within_1s_rate"] == 0.0
     at_the_fire = summarise_runs(fire, [run(np.full(T, fire.azimuths[k]))])
     assert at_the_fire["fire_turn_within_1s_rate"] == 1.0
+
+
+@pytest.mark.parametrize("error_rate", [0.0, 0.4])
+def test_the_experts_mislabel_at_the_error_rate_in_the_loop(short, error_rate):
+    # the audio label of a track that follows a sounding talker is 'talking' (index 1)
+    # unless the expert errs, at ε; the visual expert errs too (its labels are 0 out of
+    # view, so only its having erred at all is asserted)
+    records = play(short, error_rate=error_rate, localiser="oracle")
+    audio = [t[3] for r in records for t in r.tracks if t[6] > 0 and r.emitting[t[6] - 1]]
+    visual = [t[4] for r in records for t in r.tracks if t[6] > 0]
+    assert len(audio) > 100
+    wrong = np.mean(np.array(audio) != 1)
+    if error_rate == 0.0:
+        assert wrong == 0.0 and set(visual) <= {0, 1}
+    else:
+        assert 0.25 < wrong < 0.55 and 2 in visual        # (0.33 of 116); fire for a person

@@ -69,12 +69,29 @@ def test_the_picture_is_the_same_for_the_same_seed(tmp_path):
                 for _ in range(2)]
     assert pictures[0][:8] == b"\x89PNG\r\n\x1a\n"
     assert pictures[0] == pictures[1]
+    # another seed flickers the flames otherwise
+    assert render.render_png(scenario, frame_index=frame, yaw=math.radians(-100),
+                             size=(160, 120), rng=np.random.default_rng(6)) != pictures[0]
+
+
+def _flame_share(path) -> float:
+    """The share of flame-coloured pixels (orange to yellow) in the picture's camera panel
+    (its left 43 %; the map and the legend are beside it)."""
+    rgb = read_png(path)[..., :3]
+    camera = rgb[:, : int(0.43 * rgb.shape[1])]
+    red, green, blue = camera[..., 0], camera[..., 1], camera[..., 2]
+    return float(np.mean((red > 200 / 255) & (green < 190 / 255) & (blue < 60 / 255)))
 
 
 def test_the_fire_scenario_renders_at_twenty_seconds(tmp_path):
     out = tmp_path / "fire.png"
-    assert run(FIRE, "--time", "20", "--out", out) == 0
+    assert run(FIRE, "--time", "20", "--yaw", "-100", "--out", out) == 0
     assert read_png(out).shape[1] > 1000
+    # the camera faces the burning papers at -100°: flames fill a few % of its panel; it
+    # sees none facing the persons at 50°
+    assert _flame_share(out) > 0.01
+    assert run(FIRE, "--time", "20", "--yaw", "50", "--out", out) == 0
+    assert _flame_share(out) == 0.0
 
 
 def test_by_default_the_picture_shows_the_first_object_the_ideal_schedule_faces(tmp_path,
