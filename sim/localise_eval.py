@@ -123,41 +123,43 @@ localise-eval``, seed 0, 16 kHz):
   still outweighs the noise (5.0° and 17.0° raw).
 - *Talkers*. One talker at 20 dB: 10.2° raw lateral RMS with a still head (p95 19°; 96 %
   of the frames it sounds in give a peak); with the turn, found in 85 % of the frames from
-  0.5 s, tracked to 10.1° RMS, 34 % on the wrong side at the end (no broadband source at
-  20 dB is) and 1.1 false tracks per run. The turn settled the side of 49 % of the
-  talkers, and 31 % of those wrongly; the other wrong sides are unsettled tracks of
+  0.5 s, tracked to 10.1° RMS, 17 % on the wrong side at the end (no broadband source at
+  20 dB is) and 1.7 false tracks per run. The turn settled the side of 49 % of the
+  talkers, and 12 % of those wrongly; the other wrong sides are unsettled tracks of
   talkers behind the head (every broadband source at 10-40 dB is settled, none wrongly).
-  Three talkers at 10 dB with the turn: 75 % found, 10.7° tracked RMS, 46 % settled. In
+  Three talkers at 10 dB with the turn: 78 % found, 10.3° tracked RMS, 45 % settled. In
   one run read frame by frame (a talker at 40°, 20 dB), the voiced syllables gave low
   GCC-PHAT peaks (0.2-0.35) up to 17° off the source, the fricative onsets high ones
   (0.5-0.75) on it. The diffuse noise makes these errors: the same 65 trials of one talker
-  at 20 dB with the turn, without it, give 1.2° raw RMS and 4 talkers on the wrong side
-  instead of 22. In a voiced frame the talker outweighs the noise in 13-33 % of the
+  at 20 dB with the turn, without it, give 1.3° raw RMS and 4 talkers on the wrong side
+  instead of 11. In a voiced frame the talker outweighs the noise in 13-33 % of the
   100-5000 Hz bins (those below 1 kHz), which GCC-PHAT weights alike with the others, so
   its peak is moved or split; the peaks of 0.2-0.3 are off by 9.8° RMS where the tracker
-  models 3.6°. An earlier trace counted 14 of the 22 confused trials whose scored track
-  was updated during the turn and settled on the wrong side: voiced cues drifting by
-  20-40° settled it within a few frames, and the fricatives' cues on the source did not
-  undo it with the head still after the turn. Counted by the track's
-  ``front_back_resolved`` at the end of the run (the table's ``settled``), 10 of the 22
-  are settled on the wrong side and 12 are unsettled. Weighting each bin of the GCC-PHAT
+  models 3.6°. Of the 11 on the wrong side, 4 are settled there and 7 are unsettled
+  tracks of talkers behind (the track's ``front_back_resolved`` at the end of the run,
+  the table's ``settled``). An earlier trace, under the scoring that took a ghost at the
+  source's image for its track when nearer (22 trials counted confused then), counted 14
+  of the 22 whose scored track was updated during the turn and settled on the wrong side:
+  voiced cues drifting by 20-40° settled it within a few frames, and the fricatives' cues
+  on the source did not undo it with the head still after the turn. Weighting each bin of the GCC-PHAT
   by how far it stands above the noise heard in the silences
   (``LocaliserConfig(noise_weighting=True)``) placed one talker at 20 dB with the turn to
-  7.7° raw RMS and gave 0.19 false tracks per run instead of 1.08, but left 36.9 % on the
-  wrong side, and found fewer talkers in every talker row (80 % instead of 85 % in that
-  one); the broadband rows, which hear no silence, are unchanged. It is off by default.
+  7.5° raw RMS and gave 0.67 false tracks per run instead of 1.7, but left 26 % on the
+  wrong side instead of 17 %, and found fewer talkers in every talker row (80 % instead
+  of 85 % in that one); the broadband rows, which hear no silence, are unchanged. It is off by default.
   Dividing each bin by its magnitude to the power 0.5 instead of 1 (PHAT-β,
   ``LocaliserConfig(phat_beta=0.5)``, ``--localisation phat_beta=0.5``), so that the
   strong bins weigh more, placed one talker at 20 dB with a still head to 5.5° raw RMS
-  instead of 10.2°, but left 43 % on the wrong side with the turn instead of 34 % (at 10
-  dB, 51 % instead of 35 %); it is off by default too. Nor does the tracker's ITD
+  instead of 10.2°, and left 11 % on the wrong side with the turn instead of 17 %, but
+  23 % instead of 18 % at 10 dB; it is off by default too. Nor does the tracker's ITD
   variance, ``itd_noise_s / r`` for a peak of height ``r``, account for it: over 36 trials
   10° apart, a talker's peaks of 0.25-0.3 (20 dB, with the turn) were off by 8.7° RMS and
   a broadband source's of the same height (0 dB) by 2.4°, so the talker's error is not a
   function of the peak's height. A variance growing as ``1 / r^2`` (2-3 µs at r = 1, which
   fits the broadband rows' errors from r = 0.3 to 0.95) left one talker at 20 dB with the
   turn on the wrong side in 40 % of the full sweep's trials at 2 µs and in 34 % at 3 µs,
-  as now, and found three broadband sources at 10 dB with the turn in 88 % and 72 % of the
+  as the defaults then (both scored before a track on the source's side came first), and
+  found three broadband sources at 10 dB with the turn in 88 % and 72 % of the
   frames instead of 95 %.
 
 The head is a pure-geometry yaw-only head at the origin (:func:`sim.binaural.yaw_head_pose`);
