@@ -179,6 +179,17 @@ class LocaliserConfig:
         1 kHz (``sim/localise_eval.py`` gives the trace). Default False.
     noise_memory_s : float
         Time constant of that mean, seconds of silent frames.
+    fresh_after_silence : bool
+        After a silence during which the head turned (by more than ``turn_locate``), start
+        the averaged correlation anew instead of averaging the frame with the one from
+        before the silence, whose peaks lie where the sources were relative to the head
+        then. Default False: the average carries over. (A source at 40°, silent for 1 s
+        while the head turns 60°: the first frame after the pause reports the source where
+        it was before the turn as its strongest peak, 0.49 against 0.37 at the source, and
+        the track dips to 34°; with the option it has the one peak, and the track stays
+        within 1° and settles 3 frames sooner. In ``dwmod localise-eval`` and in the
+        closed loop's fire turn the option changes no figure by more than a reshuffle of
+        the runs gives: ``docs/cosim-variants.md``.)
     phat_beta : float
         Exponent of the whitening, in [0, 1]: each bin of the cross-spectrum is divided
         by ``|X_L X_R*|^β`` (PHAT-β), the correlation normalised so that one fully
@@ -208,6 +219,7 @@ class LocaliserConfig:
     locate_window_s: float = 1.25e-4
     noise_weighting: bool = False
     noise_memory_s: float = 0.2
+    fresh_after_silence: bool = False
     phat_beta: float = 1.0
 
     def __post_init__(self):
@@ -280,6 +292,9 @@ class LocaliserConfig:
         _check_range("locate_window_s", self.locate_window_s, 0.0, self.max_lag_s)
         if not isinstance(self.noise_weighting, bool):
             raise ValueError(f"noise_weighting must be true or false, got {self.noise_weighting!r}")
+        if not isinstance(self.fresh_after_silence, bool):
+            raise ValueError("fresh_after_silence must be true or false, got "
+                             f"{self.fresh_after_silence!r}")
         _check_range("noise_memory_s", self.noise_memory_s, 1e-3, 600.0)
         _check_range("phat_beta", self.phat_beta, 0.0, 1.0)
 
@@ -620,6 +635,7 @@ class CueEstimator:
         self._levels_seen = 0  # finite entries of _levels
         self._level_range: tuple[float, float] | None = None  # their extremes, if known
         self._correlation: np.ndarray | None = None
+        self._silence_since = False   # a silent frame since the average was last updated
         self._yaw = math.nan          # the yaw the averaged correlation belongs to
         self._given_yaw = math.nan    # the last frame's
         self._locate_points = int(round(cfg.locate_window_s / self._lag_step))
@@ -679,6 +695,7 @@ class CueEstimator:
                 else:
                     self._noise_cross = (self._noise_leak * self._noise_cross
                                          + (1.0 - self._noise_leak) * noise)
+            self._silence_since = True
             return FrameEstimate(empty, empty, empty, np.full(len(ild_bands), np.nan), math.nan,
                                  level, floor, head_yaw)
         # scipy's pocketfft (robot.fft): the same transform as numpy's (with numpy 2, the same
@@ -707,6 +724,9 @@ class CueEstimator:
         own, given = correlation, head_yaw
         turned = abs(bm.wrap_angle_float(head_yaw - self._given_yaw)) > cfg.turn_locate
         self._given_yaw = head_yaw
+        if cfg.fresh_after_silence and self._silence_since and turned:
+            self._correlation = None
+        self._silence_since = False
         if cfg.smoothing > 0.0:
             if self._correlation is not None and self._correlation.shape == correlation.shape:
                 # r <- s r + (1 - s) r_now, and the yaw the average belongs to alike

@@ -395,6 +395,25 @@ def test_talking_source_is_tracked():
     assert any(abs(t.azimuth_world_deg + 25.0) < 3.0 for t in frames[-1].tracks)
 
 
+def test_a_fresh_average_after_a_silence_spanning_a_turn():
+    # a source at 40°, silent for 1 s (frames 30-80) while the head turns 60°
+    def yaw(k):
+        return math.radians(min(60.0, max(0.0, (k - 35) * 60.0 / 35)))
+
+    def silent_between(k):
+        return [not 30 <= k < 80]
+
+    stale, fresh = (run([40], frames=100, yaw_of=yaw, active_of=silent_between,
+                        expert=LocalisationExpert(LocaliserConfig(fresh_after_silence=option)))
+                    for option in (False, True))
+    # carried over, the average's strongest peak is the source where it was before the
+    # turn (lateral 38°); anew, the one peak is the source now (40° - 60°)
+    assert abs(np.rad2deg(stale[80].estimate.lateral[0]) - 38.2) < 1.0
+    np.testing.assert_allclose(np.rad2deg(fresh[80].estimate.lateral), [-21.0], atol=1.5)
+    worst = max(abs(t.azimuth_world_deg - 40.0) for f in fresh[80:] for t in f.tracks)
+    assert worst < 1.5 < max(abs(t.azimuth_world_deg - 40.0) for f in stale[80:] for t in f.tracks)
+
+
 def test_bad_input_is_named():
     expert = LocalisationExpert()
     with pytest.raises(ValueError, match="NaN or infinite"):
