@@ -466,7 +466,7 @@ def complete_scene(reader, world_raw: dict | None, world: WorldSpec, objects: Se
         if not explicit[k]:
             _check_clear_of_robot(reader, o.body, [f"objects[{k}] (default body)"], world)
     _check_overlaps(reader, completed, explicit, n_frames, frame_s)
-    _check_azimuths(reader, completed, explicit, world)
+    _check_azimuths(reader, completed, explicit, world, frame_s)
     return world, completed
 
 
@@ -475,14 +475,23 @@ def complete_scene(reader, world_raw: dict | None, world: WorldSpec, objects: Se
 AZIMUTH_TOLERANCE_DEG = 5.0
 
 
-def _check_azimuths(reader, objects, explicit, world: WorldSpec) -> None:
-    """A body stands, or ends its walk, at its object's ``azimuth_deg``: the label level
-    and the ideal schedule know the object by that azimuth only."""
+def _check_azimuths(reader, objects, explicit, world: WorldSpec, frame_s: float) -> None:
+    """A body stands, or ends its walk while its object is present, at its object's
+    ``azimuth_deg``: the label level and the ideal schedule know the object by that
+    azimuth only."""
     x0, y0 = world.robot_position
     for k, o in enumerate(objects):
         if not explicit[k]:
             continue
         motion = o.body.motion
+        if motion is not None:
+            arrival, leaves = float(o.body.arrival_times()[-1]), o.present[1] * frame_s
+            if arrival > leaves + 1e-9:
+                reader.fail(f"objects[{k}].body.motion",
+                            f"the walk ends at t = {arrival:.1f} s, after the object's "
+                            f"presence ends at {leaves:.1f} s: it never reaches its "
+                            "azimuth_deg, where the label level puts it (raise speed_m_s or "
+                            "start the walk earlier)")
         x, y = motion.waypoints[-1] if motion is not None else o.body.position
         azimuth = math.atan2(y - y0, x - x0)
         if abs(wrap_angle_float(azimuth - o.azimuth)) > math.radians(AZIMUTH_TOLERANCE_DEG):

@@ -156,6 +156,10 @@ def zero_for_a_mapping(raw):
     raw["objects"][0]["error_rates"] = 0    # was taken for "left out": the global rates
 
 
+def slow_walk(raw):
+    raw["objects"][3]["body"]["motion"]["speed_m_s"] = 0.01   # o4 would arrive at 407 s
+
+
 def narrow_field_of_view(raw):
     raw["field_of_view_deg"] = 0.5          # was named world.camera.horizontal_fov_deg
 
@@ -171,6 +175,8 @@ def narrow_field_of_view(raw):
      "faces object 3 over [800, 1500), but it is present over [900, 2000) only"),
     (zero_for_a_mapping, "objects[0].error_rates", "must be a mapping, got int"),
     (narrow_field_of_view, "field_of_view_deg", "must be >= 1, got 0.5"),
+    (slow_walk, "objects[3].body.motion", "the walk ends at t = 407.4 s, after the object's "
+     "presence ends at 40.0 s"),
 ])
 def test_bad_scenario_one_clear_message_exit_2_nothing_written(tmp_path, capsys, change, field, problem):
     path = write_variant(tmp_path, change)
