@@ -337,6 +337,8 @@ class _UniqueKeyLoader(yaml.SafeLoader):
 def _unique_mapping(loader: _UniqueKeyLoader, node, deep: bool = False):
     lines: dict = {}
     for key_node, _ in node.value:
+        if key_node.tag == "tag:yaml.org,2002:merge":
+            continue     # "<<: *anchor": merged by construct_mapping, the keys given here win
         key = loader.construct_object(key_node, deep=deep)
         try:
             if key in lines:

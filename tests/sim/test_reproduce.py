@@ -223,6 +223,36 @@ def test_a_key_given_twice_is_refused_with_both_lines(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def test_yaml_merge_keys_are_read_and_the_keys_given_beside_them_win(tmp_path):
+    # "<<: *anchor" was refused as "not valid YAML" (its key was checked for duplicates)
+    import math
+
+    from sim.scenario import load_scenario
+
+    path = tmp_path / "merged.yaml"
+    path.write_text("""name: merged
+n_frames: 50
+modalities:
+  - name: audio
+    labels: [talking]
+error_rates: {audio: 0.0}
+objects:
+  - &o1
+    id: 1
+    name: first
+    azimuth_deg: 20
+    present: [10, 50]
+    labels: {audio: [[10, 50, talking]]}
+  - <<: *o1
+    id: 2
+    azimuth_deg: -40
+""")
+    first, second = load_scenario(path).objects
+    assert (second.id, second.name, second.present) == (2, "first", (10, 50))
+    assert math.isclose(math.degrees(second.azimuth), -40.0)
+    assert first.labels[0].tolist() == second.labels[0].tolist()
+
+
 def test_the_papers_figures_stand_beside_its_scenario_and_error_rate_only(tmp_path, capsys):
     assert reproduce(tmp_path, "--runs", "4", "--error-rate", "0.2") == 0
     lines = capsys.readouterr().out.splitlines()
