@@ -248,6 +248,9 @@ class _Reader:
         return value
 
     def number(self, value: Any, where: str, low=None, high=None, low_open=False) -> float:
+        if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 1e300:
+            self.fail(where, f"must be a finite number, got an integer of {len(str(value))} "
+                      "digits")                   # (float() would overflow)
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
             self.fail(where, f"must be a finite number, got {value!r}")
         value = float(value)
@@ -263,7 +266,8 @@ class _Reader:
         if low is not None and value < low:
             self.fail(where, f"must be >= {low}, got {value}")
         if high is not None and value > high:
-            self.fail(where, f"must be <= {high}, got {value}")
+            got = str(value) if value < 10**20 else f"an integer of {len(str(value))} digits"
+            self.fail(where, f"must be <= {high}, got {got}")
         return value
 
     def string(self, value: Any, where: str) -> str:
@@ -293,6 +297,10 @@ class _Reader:
 def _join(where: str, key: str) -> str:
     return f"{where}.{key}" if where else str(key)
 
+
+#: Most frames a scenario may have (55.6 h of 20 ms frames): its label tracks are held in
+#: memory, one integer a frame per object and modality.
+MAX_FRAMES = 10_000_000
 
 _TOP_FIELDS = {"name", "description", "frame_s", "n_frames", "field_of_view_deg", "head",
                "modalities", "error_rates", "objects", "ideal", "world"}
@@ -397,7 +405,7 @@ def parse_scenario(raw: Any, source: str = "<scenario>") -> Scenario:
     name = r.string(raw["name"], "name")
     description = str(raw.get("description", ""))
     frame_s = r.number(raw.get("frame_s", 0.02), "frame_s", low=0.0, low_open=True)
-    n_frames = r.integer(raw["n_frames"], "n_frames", low=1)
+    n_frames = r.integer(raw["n_frames"], "n_frames", low=1, high=MAX_FRAMES)
     fov_deg = r.number(raw.get("field_of_view_deg", 60.0), "field_of_view_deg",
                        low=0.0, high=360.0, low_open=True)
 

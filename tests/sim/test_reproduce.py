@@ -160,6 +160,14 @@ def slow_walk(raw):
     raw["objects"][3]["body"]["motion"]["speed_m_s"] = 0.01   # o4 would arrive at 407 s
 
 
+def huge_azimuth(raw):
+    raw["objects"][0]["azimuth_deg"] = 10**400       # float() overflowed: a traceback
+
+
+def too_many_frames(raw):
+    raw["n_frames"] = 10**9                          # a MemoryError in the generator
+
+
 def narrow_field_of_view(raw):
     raw["field_of_view_deg"] = 0.5          # was named world.camera.horizontal_fov_deg
 
@@ -175,6 +183,9 @@ def narrow_field_of_view(raw):
      "faces object 3 over [800, 1500), but it is present over [900, 2000) only"),
     (zero_for_a_mapping, "objects[0].error_rates", "must be a mapping, got int"),
     (narrow_field_of_view, "field_of_view_deg", "must be >= 1, got 0.5"),
+    (huge_azimuth, "objects[0].azimuth_deg", "must be a finite number, got an integer of 401 "
+     "digits"),
+    (too_many_frames, "n_frames", "must be <= 10000000, got 1000000000"),
     (slow_walk, "objects[3].body.motion", "the walk ends at t = 407.4 s, after the object's "
      "presence ends at 40.0 s"),
 ])
