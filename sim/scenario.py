@@ -238,6 +238,12 @@ class _Reader:
     def mapping(self, value: Any, where: str, allowed: set[str], required: set[str] = set()):
         if not isinstance(value, dict):
             self.fail(where or "(top level)", f"must be a mapping, got {type(value).__name__}")
+        # every field and name is a string: YAML reads 1: as an integer, which a lookup by
+        # name would then miss
+        for key in value:
+            if not isinstance(key, str):
+                self.fail(_join(where, str(key)), f"a key must be a name, got the "
+                          f"{type(key).__name__} {key!r} (quote it in the file: '{key}')")
         unknown = sorted(set(map(str, value)) - allowed)
         if unknown:
             self.fail(_join(where, unknown[0]),

@@ -160,6 +160,10 @@ def slow_walk(raw):
     raw["objects"][3]["body"]["motion"]["speed_m_s"] = 0.01   # o4 would arrive at 407 s
 
 
+def number_for_a_name(raw):
+    raw["error_rates"] = {"audio": 0.4, 7: 0.4}      # a lookup by name missed it
+
+
 def huge_azimuth(raw):
     raw["objects"][0]["azimuth_deg"] = 10**400       # float() overflowed: a traceback
 
@@ -183,6 +187,7 @@ def narrow_field_of_view(raw):
      "faces object 3 over [800, 1500), but it is present over [900, 2000) only"),
     (zero_for_a_mapping, "objects[0].error_rates", "must be a mapping, got int"),
     (narrow_field_of_view, "field_of_view_deg", "must be >= 1, got 0.5"),
+    (number_for_a_name, "error_rates.7", "a key must be a name, got the int 7"),
     (huge_azimuth, "objects[0].azimuth_deg", "must be a finite number, got an integer of 401 "
      "digits"),
     (too_many_frames, "n_frames", "must be <= 10000000, got 1000000000"),
