@@ -259,17 +259,21 @@ def format_table(results: dict, rate_text: str) -> str:
     paper_figures = results["paper"] or {}
     lines = [f"Scenario '{results['scenario']}', {results['runs']} runs, {rate_text}, "
              f"seed {results['seed']}",
-             f"{'':<9}{'head movements':>22}{'paper':>16}{'on target':>11}{'latency':>10}",
+             f"{'':<9}{'head movements':>22}{'paper':>16}{'on target':>11}{'latency':>10}"
+             f"{'missed':>9}",
              f"{'':<9}{'mean':>11}{'variance':>11}{'mean':>8}{'var':>8}{'fraction':>11}"
-             f"{'s':>10}",
+             f"{'s':>10}{'events':>9}",
              f"{'ideal':<9}{results['ideal_moves']:>11d}{0:>11.2f}"
-             f"{fmt(paper_figures.get('ideal_moves'), 'd'):>8}{'':>8}{1.0:>11.3f}{'':>10}"]
+             f"{fmt(paper_figures.get('ideal_moves'), 'd'):>8}{'':>8}{1.0:>11.3f}{'':>10}"
+             f"{'':>9}"]
     for name, s in results["strategies"].items():
         paper = paper_figures.get(name, {})
         lines.append(f"{name:<9}{s['mean_moves']:>11.2f}{s['var_moves']:>11.2f}"
                      f"{fmt(paper.get('mean_moves'), '.1f'):>8}"
                      f"{fmt(paper.get('var_moves'), '.2f'):>8}"
-                     f"{s['on_target_fraction']:>11.3f}{fmt(s['latency_s_mean'], '.3f'):>10}")
+                     f"{s['on_target_fraction']:>11.3f}{fmt(s['latency_s_mean'], '.3f'):>10}"
+                     f"{fmt(s['missed_event_fraction'], '.3f'):>9}")
     lines.append("variance: population, over runs; latency: from an event of the ideal "
-                 "schedule to facing it (events never faced are left out)")
+                 "schedule to facing it (events never faced are left out: missed events, "
+                 "the share of them)")
     return "\n".join(lines)
