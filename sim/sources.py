@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import abc
 import functools
+import math
 from typing import ClassVar
 
 import numpy as np
@@ -462,5 +463,24 @@ def _unit_rms(cls: type[SoundSource], fs: float) -> float:
     probe.rng = np.random.default_rng(_CALIBRATION_SEED)
     probe._buffer = np.zeros(0)
     probe._setup()
-    unit = probe._unit(int(cls.calibration_s * fs))
-    return float(np.sqrt(np.mean(unit * unit)))
+    return math.sqrt(_sum_of_squares(probe._unit, int(cls.calibration_s * fs))
+                     / int(cls.calibration_s * fs))
+
+
+#: Samples a calibration holds at once (8 MB of float64).
+_CALIBRATION_CHUNK = 1 << 20
+
+
+def _sum_of_squares(draw, n: int) -> float:
+    """The sum of the squares of the next ``n`` samples ``draw(k)`` gives, to the bit what
+    ``np.add.reduce(x * x)`` gives on all of them at once, without holding them all (a 300 s
+    calibration at 16 kHz would take 100 MB): numpy's pairwise summation splits a sum of
+    more than 128 terms at half its length rounded down to a multiple of 8, so the two
+    halves are summed here the same way, the first drawn first."""
+    if n <= _CALIBRATION_CHUNK:
+        x = draw(n)
+        return float(np.add.reduce(x * x))
+    half = n // 2
+    half -= half % 8
+    first = _sum_of_squares(draw, half)
+    return first + _sum_of_squares(draw, n - half)

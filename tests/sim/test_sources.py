@@ -131,3 +131,22 @@ def test_bad_frame_length_is_named():
     source = make_source("noise", FS, 60.0, np.random.default_rng(0))
     with pytest.raises(ValueError, match="n_samples"):
         source.next_frame(0)
+
+
+@pytest.mark.parametrize("n", [1, 1000, 1001, 4099, 50_000])
+def test_the_calibration_sums_in_parts_to_the_bit_of_one_sum(monkeypatch, n):
+    # a long calibration is summed as drawn, in parts, to the bit what numpy's pairwise
+    # summation gives on the whole signal (a 300 s one at 16 kHz would take 100 MB)
+    from sim import sources
+
+    monkeypatch.setattr(sources, "_CALIBRATION_CHUNK", 1000)
+    stream = np.random.default_rng(n).standard_normal(n)
+    position = [0]
+
+    def draw(k):
+        start = position[0]
+        position[0] += k
+        return stream[start:start + k]
+
+    assert sources._sum_of_squares(draw, n) == np.add.reduce(stream * stream)
+    assert position[0] == n          # every sample drawn once, in order
