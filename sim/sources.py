@@ -290,9 +290,9 @@ class Yelling(Talking):
     def _setup(self) -> None:
         super()._setup()
         self._emphasis_zi = np.zeros(1)
-        # One drive for every yelling voice at a rate, so that the calibration holds for
-        # each: a scale taken from each voice's own first syllable put their long-term
-        # levels 1.1 dB below the requested one on average, spread by 1 dB.
+        # One drive for every yelling voice at a rate, so that the calibration's voice is
+        # driven as every other: a scale taken from each voice's own first syllable put
+        # the voices' long-term levels 1.1 dB below the requested one on average.
         self._clip_scale = _yelling_clip_scale(self.fs)
 
     def _color(self, voiced: np.ndarray) -> np.ndarray:
