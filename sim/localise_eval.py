@@ -67,11 +67,11 @@ Definitions
 - *False tracks*: confirmed tracks at the end of a run that are no source's track (as
   assigned for the front/back scoring) and are farther than 30 degrees from every source,
   per run: a ghost at the mirror image of a source that has its own track is one (the
-  mirror of a source within 10 degrees of the axis, its neighbour, is not counted). The same is counted in runs of
-  the diffuse noise alone (``noise_only_false_tracks_per_run``, one value per SNR's noise
-  level): GCC-PHAT is level-invariant, and stationary noise is not heard as silence (the
-  level gate learns a noise floor only from a change of level), so the noise gives
-  tracks of its own.
+  mirror of a source within 10 degrees of the axis, its neighbour, is not counted). The
+  same is counted in runs of the diffuse noise alone
+  (``noise_only_false_tracks_per_run``, one value per SNR's noise level): GCC-PHAT is
+  level-invariant, and stationary noise is not heard as silence (the level gate learns a
+  noise floor only from a change of level), so the noise gives tracks of its own.
 - *Intervals of the RMS cells* (``raw_lateral_rms_ci95``, ``tracked_rms_ci95``): 95 %
   percentile bootstrap over the row's runs (:func:`bootstrap_rms_interval`; whole runs
   are resampled, as the frames of a run are correlated), 2000 resamples from a stream of
@@ -141,12 +141,13 @@ localise-eval``, seed 0, 16 kHz):
   source's image for its track when nearer (22 trials counted confused then), counted 14
   of the 22 whose scored track was updated during the turn and settled on the wrong side:
   voiced cues drifting by 20-40° settled it within a few frames, and the fricatives' cues
-  on the source did not undo it with the head still after the turn. Weighting each bin of the GCC-PHAT
-  by how far it stands above the noise heard in the silences
+  on the source did not undo it with the head still after the turn. Weighting each bin
+  of the GCC-PHAT by how far it stands above the noise heard in the silences
   (``LocaliserConfig(noise_weighting=True)``) placed one talker at 20 dB with the turn to
   7.5° raw RMS and gave 0.67 false tracks per run instead of 1.7, but left 26 % on the
   wrong side instead of 17 %, and found fewer talkers in every talker row (80 % instead
-  of 85 % in that one); the broadband rows, which hear no silence, are unchanged. It is off by default.
+  of 85 % in that one); the broadband rows, which hear no silence, are unchanged. It is
+  off by default.
   Dividing each bin by its magnitude to the power 0.5 instead of 1 (PHAT-β,
   ``LocaliserConfig(phat_beta=0.5)``, ``--localisation phat_beta=0.5``), so that the
   strong bins weigh more, placed one talker at 20 dB with a still head to 5.5° raw RMS
