@@ -989,3 +989,41 @@ def test_the_experts_mislabel_at_the_error_rate_in_the_loop(short, error_rate):
         assert wrong == 0.0 and set(visual) <= {0, 1}
     else:
         assert 0.25 < wrong < 0.55 and 2 in visual        # (0.33 of 116); fire for a person
+
+
+@pytest.mark.slow
+def test_ctrl_c_in_a_terminal_stops_the_worker_processes_and_keeps_the_logs(tmp_path):
+    """A terminal's Ctrl-C reaches the whole process group, worker processes included:
+    the command exits 130, the queued runs never start, and what the runs under way
+    logged is written complete, without a traceback. (Real processes, unlike the threads
+    above.)"""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    long = copy.deepcopy(SHORT)
+    long["n_frames"] = 20000                       # 400 s: minutes a run, never done in time
+    for obj in long["objects"]:
+        obj.pop("present", None)
+        for intervals in obj["labels"].values():
+            intervals[-1][1] = 20000
+    long["ideal"] = [[0, 20000, 1]]
+    path = tmp_path / "long.yaml"
+    path.write_text(yaml.safe_dump(long))
+    out = tmp_path / "out"
+    process = subprocess.Popen(
+        [sys.executable, "-m", "sim.cli", "cosim", str(path), "--runs", "4", "--workers", "2",
+         "--strategy", "dynamic", "--camera-every", "5", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+    time.sleep(8)                                  # start-up, then a few seconds of runs
+    os.killpg(process.pid, signal.SIGINT)
+    stdout, stderr = process.communicate(timeout=120)
+    assert process.returncode == 130, stderr.decode()[-2000:]
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True and metrics["partial_runs"] == {"dynamic": 2}
+    rows = list(csv.reader((out / "log_dynamic.csv").read_text().splitlines()))
+    assert len(rows) > 100 and all(len(r) == len(rows[0]) for r in rows)
+    assert {r[0] for r in rows[1:]} == {"0", "1"}  # the two runs under way; none queued ran
+    assert b"Traceback" not in stderr
