@@ -48,6 +48,10 @@ def test_table_files_and_results(tmp_path, capsys):
         assert stats["mean_moves"] == pytest.approx(moves[:, k].mean(), abs=1e-12)
         assert stats["var_moves"] == pytest.approx(np.var(moves[:, k]), abs=1e-12)
     assert moves[:, 0].var() > 0 and moves[:, 0].mean() > moves[:, 1].mean()
+    # the reflex faces o1 and the fire at their onsets, and never o1 yelling nor the fire
+    # after it (no onset): half the ideal events missed, in the table too
+    assert results["strategies"]["reflex"]["missed_event_fraction"] == 0.5
+    assert lines[6].split()[-1] == "0.500"
 
 
 def test_strategy_picks_the_rows_and_takes_a_registered_one(tmp_path, capsys, monkeypatch):
