@@ -341,6 +341,13 @@ class TrackerConfig:
         Time constant of the leaky sum of log-likelihood ratios, seconds.
     merge_distance : float
         Confirmed tracks closer than this (radians) are merged into the older one.
+    merge_mirrors : bool
+        Also merge a confirmed track whose side no turn has settled into an older one
+        that stands at its other candidate (within ``merge_distance``): the two are one
+        source heard on both sides, the newer reporting its image. Default False: only
+        the reported azimuths are compared, and such a phantom can outlive the turn that
+        settled the older track (traced: a still source at -165°, a 20° turn with three
+        frames of a second peak 6° off, left a track at 25° in front for 6 s).
     max_elevation : float
         Largest elevation, above or below the ears' plane, a track's cone of confusion is
         fitted for, radians, in [0, pi/2). Two ears measure the lateral angle, and a source
@@ -415,6 +422,7 @@ class TrackerConfig:
     birth_min_peak: float = 0.0
     side_frames: int = 1
     still_side_s: float = 0.0
+    merge_mirrors: bool = False
 
     def __post_init__(self):
         _check_range("frame_s", self.frame_s, 1e-3, 1.0)
@@ -438,6 +446,8 @@ class TrackerConfig:
         _check_integer("side_frames", self.side_frames, 1, 20)
         if not (_is_number(self.still_side_s) and self.still_side_s == 0.0):
             _check_range("still_side_s", self.still_side_s, 0.05, 3600.0)
+        if not isinstance(self.merge_mirrors, bool):
+            raise ValueError(f"merge_mirrors must be true or false, got {self.merge_mirrors!r}")
 
 
 @dataclass(frozen=True)
@@ -1502,9 +1512,14 @@ class AzimuthTracker:
         for track in kept:
             if track.id:
                 azimuth = track.hypotheses[0].azimuth
+                image = (track.hypotheses[1].azimuth
+                         if cfg.merge_mirrors and not track.resolved else None)
                 for other in confirmed:
                     if abs(bm.wrap_angle_float(azimuth - other)) < merge_distance:
                         break           # converged onto an older track: merged into it
+                    if image is not None and \
+                            abs(bm.wrap_angle_float(image - other)) < merge_distance:
+                        break           # the older track's source, heard at its image
                 else:
                     confirmed.append(azimuth)
                     self._tracks.append(track)

@@ -414,6 +414,30 @@ def test_a_fresh_average_after_a_silence_spanning_a_turn():
     assert worst < 1.5 < max(abs(t.azimuth_world_deg - 40.0) for f in stale[80:] for t in f.tracks)
 
 
+def test_merge_mirrors_takes_a_phantom_at_a_settled_tracks_image_into_it():
+    # a still source at -165°, a 20° turn, and three frames of a second peak 6° off: the
+    # second track, never settled, reports the front candidate (about 25°), its other
+    # candidate on the first track; by default it lives on, with the option it is merged
+    def last_tracks(merge_mirrors):
+        tracker = AzimuthTracker(TrackerConfig(merge_mirrors=merge_mirrors))
+        rng, source = np.random.default_rng(0), np.deg2rad(-165.0)
+        for k in range(150):
+            yaw = min(np.deg2rad(20.0), max(0.0, np.deg2rad(100.0) * ((k + 0.5) * 0.02 - 0.2)))
+            lateral = float(np.arcsin(np.sin(source - yaw))) + np.deg2rad(0.5) * rng.normal()
+            laterals, strengths = [lateral], [0.8]
+            if k in (12, 13, 14):
+                laterals, strengths = [lateral, lateral + np.deg2rad(6.0)], [0.8, 0.5]
+            tracks = tracker.update(np.clip(laterals, -np.pi / 2, np.pi / 2), strengths, yaw)
+        return tracks
+
+    phantom = last_tracks(False)
+    assert len(phantom) == 2 and abs(phantom[1].azimuth_world_deg - 24.6) < 2.0
+    assert abs(np.degrees(phantom[1].mirror_world) + 165.0) < 2.0
+    merged = last_tracks(True)
+    assert len(merged) == 1 and merged[0].front_back_resolved
+    assert abs(merged[0].azimuth_world_deg + 165.0) < 1.0
+
+
 def test_bad_input_is_named():
     expert = LocalisationExpert()
     with pytest.raises(ValueError, match="NaN or infinite"):
