@@ -209,15 +209,16 @@ def fire_objects(scenario: Scenario) -> list[int]:
                    for m, track in zip(scenario.modalities, o.labels))]
 
 
-def fire_ignitions(scenario: Scenario, T: int) -> list[tuple[int, int]]:
-    """The fire turns judged in a run of ``T`` frames, ``[(object index, ignition
-    frame)]``: each fire object's first frame of presence, where a whole second follows
-    it within the run and the scenario (an ignition less than 1 s before the end is not
-    judged). ``metrics.json`` and ``dwmod fire-turns`` count these."""
+def fire_ignitions(scenario: Scenario, T: int) -> list[tuple[int, int, int]]:
+    """The fire turns judged in a run of ``T`` frames, ``[(object index, ignition frame,
+    end)]``: each fire object's first frame of presence, where a whole second follows it
+    within the run and the scenario (an ignition less than 1 s before the end is not
+    judged), and the end of the frames it is judged on, ``ignition + 1 s + 1`` (the
+    frame 1 s after it included). ``metrics.json`` and ``dwmod fire-turns`` count these."""
     second = round(1.0 / scenario.frame_s)
     last = min(T, scenario.n_frames)
-    return [(k, scenario.objects[k].present[0]) for k in fire_objects(scenario)
-            if scenario.objects[k].present[0] + second < last]
+    onsets = [(k, scenario.objects[k].present[0]) for k in fire_objects(scenario)]
+    return [(k, onset, onset + second + 1) for k, onset in onsets if onset + second < last]
 
 
 def run_metrics(scenario: Scenario, result: RunResult) -> dict:
@@ -233,10 +234,9 @@ def run_metrics(scenario: Scenario, result: RunResult) -> dict:
         hit = np.flatnonzero(on[onset:end])
         latency.append(hit[0] * scenario.frame_s if hit.size else np.nan)
     fire_turns = []
-    second = round(1.0 / scenario.frame_s)
-    for k, onset in fire_ignitions(scenario, T):
+    for k, onset, end in fire_ignitions(scenario, T):
         on_it = facing_turned(scenario, result.yaw, result.motor, result.true_azimuth, k)
-        fire_turns.append(bool(on_it[onset:onset + second + 1].any()))
+        fire_turns.append(bool(on_it[onset:end].any()))
     before, after = attended_errors(scenario, result)
     moves, focus_changes = _moves(result, scenario.rest_azimuth)
     return {"moves": moves, "focus_changes": focus_changes,

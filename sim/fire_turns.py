@@ -130,7 +130,6 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
 
     ids = [o.id for o in scenario.objects]
     frame_s = scenario.frame_s
-    second = round(1.0 / frame_s)
     out = []
     for run, r in sorted(runs.items()):
         T = len(r.yaw)
@@ -139,10 +138,9 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
         yaw, motor = np.array(r.yaw), np.array(r.motor)
         true = np.array(r.true).reshape(T, len(ids))
         focus_object = np.array(r.focus_object)
-        for k, onset in fire_ignitions(scenario, T):
-            # the head on the fire with its order aimed at it (as metrics.json counts it)
+        for k, onset, end in fire_ignitions(scenario, T):     # as metrics.json counts them
+            # the head on the fire with its order aimed at it
             on_it = facing_turned(scenario, yaw, motor, true, k)
-            end = onset + second + 1                    # as metrics.json counts it
             faced = onset + np.flatnonzero(on_it[onset:])
             faced_at = int(faced[0]) if faced.size else None
             on_fire = onset + np.flatnonzero(focus_object[onset:] == ids[k])
@@ -151,7 +149,7 @@ def fire_turns(scenario, strategy: str, runs: dict[int, _Run]) -> list[FireTurn]
             if focus_at is not None and focus_at < end:
                 stop = end if faced_at is None else min(faced_at, end)
                 left = bool((focus_object[focus_at:stop] != ids[k]).any())
-            at_1s = onset + second
+            at_1s = end - 1                 # the frame 1 s after the ignition
             held = focus_object[at_1s]
             where = (f"o{held}" if held > 0 else "none" if r.focus_track[at_1s] >= 0 else "-")
             before = onset - 1              # none for a fire burning from the first frame
