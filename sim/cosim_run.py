@@ -48,9 +48,9 @@ from sim.options import add_expert_arguments
 from sim.outputs import (
     OutputDir,
     atomic_write_bytes,
+    atomic_write_json,
     atomic_write_text,
     check_writable,
-    json_text,
 )
 from sim.plugins import add_plugin_argument, load_plugins, loaded
 from sim.scenario import Scenario, load_scenario
@@ -727,7 +727,7 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
         if args.video and results and results[0].images:
             from sim.video import write_video
             write_video(out.path(_VIDEO), scenario, results[0])
-        atomic_write_text(out.path("metrics.json"), json_text(metrics))
+        atomic_write_json(out.path("metrics.json"), metrics)
     print(format_table(metrics, elapsed))
 
 

@@ -183,7 +183,7 @@ from robot.localisation import LocalisationExpert, LocaliserConfig, TrackerConfi
 from sim.binaural import BinauralConfig, BinauralRenderer, yaw_head_pose
 from sim.evaluation import proportion_interval
 from sim.options import add_expert_arguments, expert_configs
-from sim.outputs import OutputDir, atomic_write_text, json_text
+from sim.outputs import OutputDir, atomic_write_json
 from sim.sources import db_spl_to_pa, make_source
 from sim.suite import (
     add_suite_arguments,
@@ -881,14 +881,13 @@ def main(args: argparse.Namespace) -> int:
         result = run_suite(args.quick, args.seed, localisation=localisation, tracking=tracking)
     elapsed = time.perf_counter() - start
     with OutputDir(args.out, products=PRODUCTS) as out:
-        atomic_write_text(out.path("localisation.json"),
-                          json_text({**result["summary"], "expert_options": options,
-                                      "table": result["rows"],
-                                      "raw_rms_by_azimuth_deg": result["per_azimuth"],
-                                      "azimuths_deg": result["azimuths_deg"],
-                                      "mismatch_raw_rms_by_azimuth_deg":
-                                          result["mismatch_per_azimuth"],
-                                      "mismatch_azimuths_deg": result["mismatch_azimuths_deg"]}))
+        atomic_write_json(out.path("localisation.json"),
+                          {**result["summary"], "expert_options": options,
+                           "table": result["rows"],
+                           "raw_rms_by_azimuth_deg": result["per_azimuth"],
+                           "azimuths_deg": result["azimuths_deg"],
+                           "mismatch_raw_rms_by_azimuth_deg": result["mismatch_per_azimuth"],
+                           "mismatch_azimuths_deg": result["mismatch_azimuths_deg"]})
         _plot(result, out)
     if given:
         print(f"the localisation expert's options: {', '.join(given)} (the others its defaults)")

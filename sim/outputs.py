@@ -88,10 +88,10 @@ def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     atomic_write_bytes(path, text.encode("utf-8"))
 
 
-def json_text(value) -> str:
-    """``value`` as indented JSON text, with a NaN or an infinity written as ``null``:
-    Python's ``json`` writes them as ``NaN`` and ``Infinity``, which strict parsers (and
-    other languages' JSON readers) refuse."""
+def atomic_write_json(path: str | os.PathLike, value) -> None:
+    """Write ``value`` as indented JSON (:func:`atomic_write_text`), a NaN or an infinity
+    as ``null``: Python's ``json`` writes them as ``NaN`` and ``Infinity``, which strict
+    parsers (and other languages' JSON readers) refuse."""
     def clean(item):
         if isinstance(item, float):
             return item if math.isfinite(item) else None
@@ -100,7 +100,7 @@ def json_text(value) -> str:
         if isinstance(item, (list, tuple)):
             return [clean(entry) for entry in item]
         return item
-    return json.dumps(clean(value), indent=2, allow_nan=False) + "\n"
+    atomic_write_text(path, json.dumps(clean(value), indent=2, allow_nan=False) + "\n")
 
 
 @contextlib.contextmanager

@@ -27,9 +27,9 @@ from sim.options import option_type, parse_pairs
 from sim.outputs import (
     OutputDir,
     atomic_write_bytes,
+    atomic_write_json,
     atomic_write_text,
     check_writable,
-    json_text,
 )
 from sim.plugins import add_plugin_argument, load_plugins
 from sim.scenario import Scenario, bundled_scenario_path, count_moves, load_scenario
@@ -232,7 +232,7 @@ def run(args) -> int:
         writer.writerow([r, *(int(moves[name][r]) for name in strategies)])
 
     with OutputDir(args.out, products=PRODUCTS) as out:
-        atomic_write_text(out.path("results.json"), json_text(results))
+        atomic_write_json(out.path("results.json"), results)
         atomic_write_text(out.path("moves.csv"), csv_text.getvalue())
         atomic_write_bytes(out.path("fig3_weights.png"),
                            figures.weight_sigmoids(config.threshold, scenario.frame_s))

@@ -54,7 +54,7 @@ import numpy as np
 from robot.camera import CameraIntrinsics
 from robot.vision import VisionConfig, VisualLabelExpert, wrap_angle
 from sim import scene
-from sim.outputs import OutputDir, atomic_write_text, json_text
+from sim.outputs import OutputDir, atomic_write_json
 from sim.scenario import parse_scenario
 from sim.suite import (
     add_suite_arguments,
@@ -460,8 +460,8 @@ def main(args: argparse.Namespace) -> int:
     result = run_suite(args.quick, args.seed)
     elapsed = time.perf_counter() - start
     with OutputDir(args.out, products=PRODUCTS) as out:
-        atomic_write_text(out.path("vision.json"), json_text(
-            {**result["summary"], "tables": result["tables"], "objects": result["rows"]}))
+        atomic_write_json(out.path("vision.json"), {**result["summary"], "tables": result["tables"],
+                                                    "objects": result["rows"]})
         _plot(result, out)
     print(format_table(result["tables"]))
     print()
