@@ -315,16 +315,23 @@ class _YellingVoiceProbe(Yelling):
         return voiced
 
 
+def _calibration_probe(cls: type[SoundSource], fs: float) -> SoundSource:
+    """A source of class ``cls`` at ``fs`` on the calibration's private stream, before any
+    gain (its unit signal is what a calibration measures)."""
+    probe = cls.__new__(cls)
+    probe.fs = fs
+    probe.rng = np.random.default_rng(_CALIBRATION_SEED)
+    probe._buffer = np.zeros(0)
+    probe._setup()
+    return probe
+
+
 @functools.lru_cache(maxsize=None)
 def _yelling_clip_scale(fs: float) -> float:
     """The soft clipping's input scale of the yelling voice at ``fs``: the inverse of the
     median standard deviation of its voiced syllables before clipping, over the
     calibration's 30 s (so ``tanh`` is driven at 4 times a typical syllable's spread)."""
-    probe = _YellingVoiceProbe.__new__(_YellingVoiceProbe)
-    probe.fs = fs
-    probe.rng = np.random.default_rng(_CALIBRATION_SEED)
-    probe._buffer = np.zeros(0)
-    probe._setup()
+    probe = _calibration_probe(_YellingVoiceProbe, fs)
     probe._unit(int(_CALIBRATION_S * fs))
     return 1.0 / max(float(np.median(probe.syllable_std)), 1e-12)
 
@@ -458,11 +465,7 @@ def _unit_rms(cls: type[SoundSource], fs: float) -> float:
     ``cls.calibration_s`` of it."""
     if cls is BroadbandNoise:
         return 1.0  # unit-variance white noise
-    probe = cls.__new__(cls)
-    probe.fs = fs
-    probe.rng = np.random.default_rng(_CALIBRATION_SEED)
-    probe._buffer = np.zeros(0)
-    probe._setup()
+    probe = _calibration_probe(cls, fs)
     return math.sqrt(_sum_of_squares(probe._unit, int(cls.calibration_s * fs))
                      / int(cls.calibration_s * fs))
 
