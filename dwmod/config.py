@@ -108,11 +108,10 @@ class ModelConfig:
     tie_tolerance : float
         With ``selection="max_weight"``, weights within this of the largest and above the
         threshold are tied for the focus, so the smallest n among them takes it; in
-        [0, 0.02). 0 (default): the
-        literal max_j w(o_j), under which a newer incongruent object ties with a
-        saturated one only once its own weight is 1.0 in double precision, 21 frames
-        (0.42 s) after its incongruence began, and an older incongruent object holds the
-        focus meanwhile. 1e-3 ties it on its 6th incongruent frame (w = 0.99939), a frame
+        [0, 0.02). 0 (default): the literal max_j w(o_j), under which a newer
+        incongruent object ties with a saturated one only once its own weight is 1.0 in
+        double precision, 21 frames (0.42 s) after its incongruence began, and an older
+        incongruent object holds the focus meanwhile. 1e-3 ties it on its 6th incongruent frame (w = 0.99939), a frame
         after it crosses the 0.98 threshold; what that did at the label level and in the
         closed loop is in ``docs/cosim-variants.md``.
     unperceived : {"keep", "category"}

@@ -311,7 +311,8 @@ class DynamicWeighting:
         categories go into its memory, as if they were still there and absent), so a
         closed loop with more objects over time than slots can reuse the slots of objects
         long gone; with ``members="present"``, which counts only the objects present now,
-        they are not counted again. A retired slot that holds the focus loses it; the head keeps its order.
+        they are not counted again. A retired slot that holds the focus loses it; the
+        head keeps its order.
 
         Parameters
         ----------

@@ -401,8 +401,8 @@ class TrackerConfig:
         ``W``, is added to the ratio (the filters' part keeps its cap on a settled side). In
         ``dwmod localise-eval`` (full sweep, seeds 0 and 1) 1 s finds two and three
         broadband sources more often with the turn and puts about as many talkers on
-        the wrong side (within a few trials); in the closed loop it faces the fire within 1 s about as often
-        (``docs/cosim-variants.md``). 0 (default): the filters' ratio alone.
+        the wrong side (within a few trials); in the closed loop it faces the fire within
+        1 s about as often (``docs/cosim-variants.md``). 0 (default): the filters' ratio alone.
     """
 
     frame_s: float = 0.02
