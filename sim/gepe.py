@@ -102,6 +102,11 @@ class LabelGenerator:
         sizes = [len(m.labels) for m in scenario.modalities]
         self._label_dtype = _index_dtype(max(sizes))
         self._sizes = np.array(sizes, dtype=self._label_dtype)
+        # The constants of Eq. (11) laid out as one run's draws, (T, J, M), so that numpy
+        # runs each step of the corruption in one loop over a run's draws, not in loops
+        # of M elements (the modalities, innermost).
+        self._draw_sizes = np.broadcast_to(self._sizes, (T, J, M)).copy()
+        self._draw_present = np.broadcast_to(self._present[..., None], (T, J, M)).copy()
         # Stored objects first, runs last, (T, J, [M,] B): the layout the model computes in.
         self._sensed_seen = true != 0                                   # (T, J, M)
         # The same for every run: broadcast views, no memory per run.
@@ -149,7 +154,7 @@ class LabelGenerator:
         """Eq. (11): labels ``(runs, T, J, M)`` from the true ``(T, J, M)`` and one uniform
         per draw ``(runs, T, J, M)`` (int8, or int32 for a modality of more than 127
         labels)."""
-        sizes = self._sizes
+        sizes = self._draw_sizes
         wrong = uniform < rate
         if not self.corrupt_empty:
             wrong &= true != 0
@@ -159,9 +164,11 @@ class LabelGenerator:
         scaled = uniform / np.where(rate > 0, rate, np.float32(1.0))
         scaled *= (sizes - 1).astype(np.float32)
         pick = np.minimum(scaled.astype(self._label_dtype), sizes - 2)  # floor, as u / ε < 1
-        labels = true + wrong * (pick + 1)
-        labels -= sizes * (labels >= sizes)  # (true + offset) mod |L|, offset in [1, |L| - 1]
-        return labels * self._present[..., None]
+        # (true + offset) mod |L|, offset = pick + 1 in [1, |L| - 1] for a wrong label, in
+        # the labels' own bytes: true - |L| + offset lies in [-|L|, |L| - 2]
+        labels = (true.astype(self._label_dtype) - sizes) + wrong * (pick + 1)
+        labels += sizes * (labels < 0)
+        return labels * self._draw_present
 
     def visible(self, head_yaw: np.ndarray) -> np.ndarray:
         """Whether each object is in the field of view, ``(n_runs, n_objects)``.

@@ -63,6 +63,28 @@ def test_error_rate_and_wrong_labels_follow_eq11():
     assert stats.chisquare(counts[[0, 2]]).pvalue > 0.001  # wrong labels uniform over the others
 
 
+@pytest.mark.parametrize("n_labels", [3, 100, 126, 130])
+def test_a_wrong_label_is_any_other_label_of_a_large_set(n_labels):
+    """ε = 1: every label wrong, none out of the set, each of the others drawn; the
+    labels are bytes up to 127 (∅ included), where the true label plus an offset would
+    not fit."""
+    labels = [f"sound {k}" for k in range(n_labels)]
+    truth = [labels[0], labels[n_labels // 2], labels[-1]]
+    raw = {
+        "name": "many labels", "n_frames": 200,
+        "modalities": [{"name": "audio", "labels": labels}],
+        "error_rates": {"audio": 1.0},
+        "objects": [{"id": k + 1, "azimuth_deg": 40 * k, "labels": {"audio": [[0, 200, t]]}}
+                    for k, t in enumerate(truth)],
+    }
+    gen = LabelGenerator(parse_scenario(raw, "many.yaml"), run_seeds(0, 100))
+    drawn = np.stack([gen.observe(n, np.zeros(100)).labels[:, :, 0] for n in range(200)])
+    for k, t in enumerate(truth):
+        got = drawn[:, :, k].ravel().astype(int)
+        true_index = labels.index(t) + 1            # 0 is ∅
+        assert set(np.unique(got)) == set(range(n_labels + 1)) - {true_index}
+
+
 def test_out_of_view_and_silent_labels_are_not_corrupted_by_default():
     scenario = small(error=0.5)
     empty = LabelGenerator(scenario, run_seeds(2, 200))
