@@ -98,14 +98,6 @@ def _check_range(name: str, value, low: float, high: float) -> None:
         raise ValueError(f"{name} must be a number in [{low}, {high}], got {value!r}")
 
 
-def _equals(value, default: tuple) -> bool:
-    """Whether an option's value is ``default``, given as any sequence."""
-    try:
-        return tuple(value) == default
-    except TypeError:
-        return False
-
-
 def _check_integer(name: str, value, low: int, high: int) -> None:
     if not _is_integer(value) or not low <= value <= high:
         raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r}")
@@ -129,22 +121,25 @@ class LocaliserConfig:
     lag_points : int
         Lag grid points over ``[-max_lag_s, max_lag_s]``, odd, in [33, 1025]; parabolic
         interpolation refines between them.
-    band_hz : tuple[float, float]
+    band_hz : tuple[float, float] or None
         Frequency band of the GCC-PHAT, Hz, at least ``2 / frame_s`` wide (two FFT bins);
         the upper edge is tapered over its top 20 %.
-        The default, (100, 5000), ends at 5/16 of ``fs`` below 16 kHz (2.5 kHz at 8 kHz):
-        the synthesis's fractional delays droop and err above ``fs/4``
-        (:mod:`sim.binaural`): with the band to the Nyquist frequency a broadband source
-        at 8 kHz is placed 2-3° nearer the median plane, with this one 0.3-0.5°.
+        ``None`` (default): the default band for ``fs``, :attr:`effective_band_hz`:
+        (100, 5000), ending at 5/16 of ``fs`` below 16 kHz (2.5 kHz at 8 kHz): the
+        synthesis's fractional delays droop and err above ``fs/4`` (:mod:`sim.binaural`):
+        with the band to the Nyquist frequency a broadband source at 8 kHz is placed 2-3°
+        nearer the median plane, with this one 0.3-0.5°. (Being ``None``, the default
+        follows ``fs`` when a config is replaced with another rate.)
     max_sources : int
         Most GCC-PHAT peaks (sources) per frame, in [1, 8].
     min_peak : float
         Smallest GCC-PHAT peak accepted (1 = one fully coherent source), in (0, 1).
     relative_peak : float
         A secondary peak must reach this fraction of the highest, in (0, 1].
-    ild_band_edges_hz : tuple[float, ...]
-        Edges of the ILD bands, Hz, increasing. The default's edges above ``fs/2`` give
-        way to ``fs/2`` for a sampling rate below 12.6 kHz.
+    ild_band_edges_hz : tuple[float, ...] or None
+        Edges of the ILD bands, Hz, increasing. ``None`` (default): the default edges for
+        ``fs``, :attr:`effective_ild_band_edges_hz`: 1, 1.6, 2.5, 4 and 6.3 kHz, those
+        above ``fs/2`` giving way to ``fs/2`` for a sampling rate below 12.6 kHz.
     min_level_db_spl : float
         Frames quieter than this (mean of both ears) give no estimate: silence.
     noise_floor_s : float
@@ -205,11 +200,11 @@ class LocaliserConfig:
     itd_model: str = "woodworth"
     max_lag_s: float = 1e-3
     lag_points: int = 129
-    band_hz: tuple[float, float] = DEFAULT_BAND_HZ
+    band_hz: tuple[float, float] | None = None
     max_sources: int = 3
     min_peak: float = 0.12
     relative_peak: float = 0.25
-    ild_band_edges_hz: tuple[float, ...] = DEFAULT_ILD_BAND_EDGES_HZ
+    ild_band_edges_hz: tuple[float, ...] | None = None
     min_level_db_spl: float = 0.0
     noise_floor_s: float = 5.0
     noise_margin_db: float = 3.0
@@ -230,16 +225,6 @@ class LocaliserConfig:
             value = getattr(self, name)
             if isinstance(value, (list, np.ndarray)):
                 object.__setattr__(self, name, tuple(float(v) for v in np.ravel(value)))
-        # the default bands, set for 16 kHz, fitted to a lower rate (also when a config is
-        # replaced with a new fs, as with_options does)
-        nyquist = self.fs / 2
-        if _equals(self.band_hz, DEFAULT_BAND_HZ) and self.fs < _DEFAULT_BAND_FS_HZ:
-            top = DEFAULT_BAND_HZ[1] * self.fs / _DEFAULT_BAND_FS_HZ
-            object.__setattr__(self, "band_hz", (DEFAULT_BAND_HZ[0], top))
-        if _equals(self.ild_band_edges_hz, DEFAULT_ILD_BAND_EDGES_HZ) \
-                and DEFAULT_ILD_BAND_EDGES_HZ[-1] > nyquist:
-            below = tuple(edge for edge in DEFAULT_ILD_BAND_EDGES_HZ if edge < nyquist)
-            object.__setattr__(self, "ild_band_edges_hz", (*below, nyquist))
         _check_range("head_radius_m", self.head_radius_m, 0.03, 0.3)
         _check_range("speed_of_sound_m_s", self.speed_of_sound_m_s, 200.0, 2000.0)
         if self.itd_model not in bm.ITD_MODELS:
@@ -258,9 +243,10 @@ class LocaliserConfig:
                 f"for head_radius_m = {self.head_radius_m:g}, {self.itd_model}) by two lag "
                 f"steps ({1e3 * step:.4f} ms each), got {1e3 * self.max_lag_s:g} ms: "
                 "sources near the interaural axis would give no peak")
-        if not (isinstance(self.band_hz, tuple) and len(self.band_hz) == 2):
+        band = self.effective_band_hz
+        if not (isinstance(band, tuple) and len(band) == 2):
             raise ValueError(f"band_hz must be (low, high) in Hz, got {self.band_hz!r}")
-        low, high = self.band_hz
+        low, high = band
         if not (_is_number(low) and _is_number(high) and 0.0 <= low < high <= self.fs / 2):
             raise ValueError(f"band_hz must be (low, high) with 0 <= low < high <= fs/2, "
                              f"got {self.band_hz!r}")
@@ -269,7 +255,10 @@ class LocaliserConfig:
             raise ValueError(f"min_peak must be in (0, 1), got {self.min_peak!r}")
         if not _is_number(self.relative_peak) or not 0.0 < self.relative_peak <= 1.0:
             raise ValueError(f"relative_peak must be in (0, 1], got {self.relative_peak!r}")
-        edges = np.asarray(self.ild_band_edges_hz, dtype=float)
+        try:
+            edges = np.asarray(self.effective_ild_band_edges_hz, dtype=float)
+        except (TypeError, ValueError):
+            edges = np.zeros(0)
         if edges.ndim != 1 or edges.size < 2 or np.any(np.diff(edges) <= 0) or edges[0] <= 0 \
                 or edges[-1] > self.fs / 2:
             raise ValueError("ild_band_edges_hz must be at least two increasing frequencies in "
@@ -297,6 +286,25 @@ class LocaliserConfig:
                              f"{self.fresh_after_silence!r}")
         _check_range("noise_memory_s", self.noise_memory_s, 1e-3, 600.0)
         _check_range("phat_beta", self.phat_beta, 0.0, 1.0)
+
+    @property
+    def effective_band_hz(self) -> tuple[float, float]:
+        """:attr:`band_hz`, or for ``None`` the default band fitted to ``fs``."""
+        if self.band_hz is not None:
+            return self.band_hz
+        if self.fs >= _DEFAULT_BAND_FS_HZ:
+            return DEFAULT_BAND_HZ
+        return (DEFAULT_BAND_HZ[0], DEFAULT_BAND_HZ[1] * self.fs / _DEFAULT_BAND_FS_HZ)
+
+    @property
+    def effective_ild_band_edges_hz(self) -> tuple[float, ...]:
+        """:attr:`ild_band_edges_hz`, or for ``None`` the default edges fitted to ``fs``."""
+        if self.ild_band_edges_hz is not None:
+            return self.ild_band_edges_hz
+        nyquist = self.fs / 2
+        if DEFAULT_ILD_BAND_EDGES_HZ[-1] <= nyquist:
+            return DEFAULT_ILD_BAND_EDGES_HZ
+        return (*(edge for edge in DEFAULT_ILD_BAND_EDGES_HZ if edge < nyquist), nyquist)
 
 
 @dataclass(frozen=True)
@@ -552,7 +560,7 @@ def _estimation_plan(cfg: LocaliserConfig, n: int, lags_bytes: bytes) -> tuple:
     lags = np.frombuffer(lags_bytes)
     n_fft = 1 << int(math.ceil(math.log2(n + int(math.ceil(cfg.max_lag_s * cfg.fs)) + 1)))
     freqs = np.fft.rfftfreq(n_fft, 1.0 / cfg.fs)
-    low, high = cfg.band_hz
+    low, high = cfg.effective_band_hz
     band = np.flatnonzero((freqs >= low) & (freqs <= high) & (freqs > 0))
     f_band = freqs[band]
     band = slice(int(band[0]), int(band[-1]) + 1)  # contiguous: freqs increase
@@ -564,7 +572,7 @@ def _estimation_plan(cfg: LocaliserConfig, n: int, lags_bytes: bytes) -> tuple:
     steering /= weight.sum()
     weight = weight / weight.sum()  # for PHAT-β's normalisation
     window = np.hanning(n + 2)[1:-1]
-    edges = np.asarray(cfg.ild_band_edges_hz)
+    edges = np.asarray(cfg.effective_ild_band_edges_hz)
     ild_bins = [np.flatnonzero((freqs >= lo) & (freqs < hi)) for lo, hi in zip(edges[:-1], edges[1:])]
     ild_bins = [b for b in ild_bins if b.size]
     ild_bands = tuple((int(b[0]), int(b[-1]) + 1) for b in ild_bins)  # contiguous: freqs increase

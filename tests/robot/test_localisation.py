@@ -2,6 +2,7 @@
 
 import math
 import warnings
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -65,9 +66,17 @@ def test_single_source_lateral_within_one_degree(azimuth_deg):
 def test_the_default_bands_fit_a_lower_sampling_rate(fs):
     # the default bands are set for 16 kHz; below 12.6 kHz their top edges pass fs/2
     config = LocaliserConfig(fs=fs)
-    assert config.band_hz == (100.0, 5000.0 * fs / 16000.0)
-    assert config.ild_band_edges_hz[-1] <= fs / 2
-    assert LocaliserConfig(band_hz=(200.0, 3000.0), fs=fs).band_hz == (200.0, 3000.0)
+    assert config.effective_band_hz == (100.0, 5000.0 * fs / 16000.0)
+    assert config.effective_ild_band_edges_hz[-1] <= fs / 2
+    assert LocaliserConfig(band_hz=(200.0, 3000.0), fs=fs).effective_band_hz == (200.0, 3000.0)
+    # a config replaced with another rate fits the default bands to it, not the first rate
+    for other in (16000.0, 8000.0):
+        moved = replace(config, fs=other)
+        assert moved.effective_band_hz == LocaliserConfig(fs=other).effective_band_hz
+        assert (moved.effective_ild_band_edges_hz
+                == LocaliserConfig(fs=other).effective_ild_band_edges_hz)
+    assert replace(LocaliserConfig(band_hz=(200.0, 3000.0), fs=fs),
+                   fs=16000.0).effective_band_hz == (200.0, 3000.0)
     # as a simulation gives the expert its rate, and a source at 40 degrees is placed
     expert = LocalisationExpert.with_options(None, None, fs=fs, frame_s=0.02)
     n = round(fs * 0.02)
