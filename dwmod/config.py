@@ -23,6 +23,7 @@ _CHOICES = {
     "members": ("environment", "present"),
     "selection": ("max_weight", "newest"),
     "unperceived": ("keep", "category"),
+    "empty_label": ("label", "unknown"),
 }
 
 
@@ -121,6 +122,16 @@ class ModelConfig:
         leaves such (none, none) objects out of the counts likewise. ``"category"``: the
         all-empty tuple is a category like any other (𝒜 and 𝒱 of Eq. 12 include ∅), so
         a person falling silent out of view becomes the only object of its category.
+    empty_label : {"label", "unknown"}
+        What the empty label ∅ of a modality means in a category. ``"label"`` (default):
+        a label like the others (𝒜 and 𝒱 of Eq. 12 include it), so a person heard out of
+        view, (talking, ∅), is of another category than one heard and seen, (talking,
+        person). ``"unknown"``: the expert does not know, so ∅ agrees with any label: |c|
+        of Eq. (5) counts the objects whose categories agree with c in every modality in
+        which both have a label (an object agrees with its own category), and 𝒞 of Eq. (8)
+        leaves out a held category that another held category refines (has its labels
+        and more). A (talking, ∅) object then counts with the persons talking, and a
+        (crackling, ∅) fire stays rare.
     threshold : float
         Motor threshold of Eq. (10), in (0, 1); 0.98 in the paper.
     pool_similar : bool
@@ -140,6 +151,7 @@ class ModelConfig:
     members: str = "environment"
     selection: str = "max_weight"
     unperceived: str = "keep"
+    empty_label: str = "label"
     alone_incongruent: bool = True
     threshold: float = 0.98
     pool_similar: bool = False

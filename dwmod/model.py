@@ -51,7 +51,7 @@ _ONE_ROBOT_ANY_VALUE = frozenset((
     "comparison", "time_index", "idle", "labelling", "window_frames", "members", "selection",
     "unperceived", "alone_incongruent", "threshold", "tie_tolerance"))
 _ONE_ROBOT_OPTIONS = {"count": ("objects", "others"), "category_set": ("present",),
-                      "pool_similar": (False,)}
+                      "pool_similar": (False,), "empty_label": ("label",)}
 
 
 def _one_robot_step_takes(config: ModelConfig) -> bool:
@@ -181,6 +181,16 @@ class DynamicWeighting:
                      and _one_robot_step_takes(cfg)
                      and type(strategy) in (DynamicStrategy, BinaryStrategy, ReflexStrategy))
         self._strides = self.space.strides.tolist()
+        if cfg.empty_label == "unknown":
+            # (C, C) tables of the categories' labels (∅ = 0 agrees with any label):
+            # agree[c, d], c and d agree where both have a label; refines[c, d], d has
+            # c's labels and more
+            labels = self.space.decode(np.arange(self.space.n_categories))       # (C, M)
+            a, b = labels[:, None, :], labels[None, :, :]
+            self._agree = ((a == b) | (a == 0) | (b == 0)).all(axis=2).astype(np.int64)
+            refines = ((a == 0) | (a == b)).all(axis=2)
+            np.fill_diagonal(refines, False)
+            self._refines = refines.astype(np.int64)
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -389,6 +399,10 @@ class DynamicWeighting:
         if cfg.category_set == "accumulated":
             self._accumulate(self._seen, held, np.logical_or)
             held = self._now(self._seen)
+        if cfg.empty_label == "unknown":
+            # |c|: the objects agreeing with c; 𝒞 without the categories refined by another
+            counts = self._agree @ counts
+            held = held & ~((self._refines @ held.astype(np.int64)) > 0)
         n_categories = np.add.reduce(held, axis=0)
 
         # Eq. (7)-(8): p(c) < K with K = 1/|C|, i.e. |c| |C| < N (exact, in counts).

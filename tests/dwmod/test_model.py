@@ -113,6 +113,30 @@ def test_others_reading_with_a_pair_and_a_lone_object():
     assert not DynamicWeighting(LABELS, 4).step(pairs).incongruent.any()
 
 
+def test_an_empty_label_read_as_unknown_agrees_with_any_label():
+    """Two talking persons, five talkers heard out of view (talking, ∅) and a fire heard
+    out of view (crackling, ∅), N = 8. ∅ as a label: |C| = 3, K = 1/3, the persons' 2/8
+    < K (incongruent). ∅ as unknown: the persons' category agrees with the five (7/8),
+    (talking, ∅) is refined by (talking, person), so |C| = 2, K = 1/2: only the fire's
+    1/8 is below it."""
+    objects = [(TALK, PERSON)] * 2 + [(TALK, 0)] * 5 + [(CRACKLE, 0)]
+    as_label = DynamicWeighting(LABELS, 8, config=frame_labels()).step(obs(objects))
+    np.testing.assert_array_equal(as_label.incongruent[0], [True, True] + [False] * 5 + [True])
+    for n_runs in (1, 3):
+        model = DynamicWeighting(LABELS, 8, n_runs, config=frame_labels(empty_label="unknown"))
+        out = model.step(repeat_runs(obs(objects), n_runs))
+        np.testing.assert_array_equal(out.incongruent, [[False] * 7 + [True]] * n_runs)
+    # a fire seen as well, (crackling, fire), refines (crackling, ∅): still two categories
+    seen = objects[:-1] + [(CRACKLE, FIRE), (CRACKLE, 0)]
+    model = DynamicWeighting(LABELS, 9, config=frame_labels(empty_label="unknown"))
+    np.testing.assert_array_equal(model.step(obs(seen)).incongruent[0], [False] * 7 + [True] * 2)
+    # (talking, ∅) agrees with persons and with (talking, fire): it counts with both
+    mixed = [(TALK, PERSON), (TALK, FIRE), (TALK, 0), (TALK, 0), (CRACKLE, FIRE)]
+    out = DynamicWeighting(LABELS, 5, config=frame_labels(empty_label="unknown")).step(obs(mixed))
+    # |C| = 3 ((talking, ∅) refined); sizes 3, 3, 4, 4, 1 of N = 5: 3*3 < 5 is false, 1*3 < 5
+    np.testing.assert_array_equal(out.incongruent[0], [False, False, False, False, True])
+
+
 # ---------------------------------------------------------------- weights and Eq. (10)
 def test_dynamic_motor_order_on_the_fifth_frame_and_held_afterwards():
     # Two talkers and a fire: |C| = 2, K = 1/2, p(fire) = 1/3.
@@ -319,7 +343,8 @@ def random_frames(rng, n_frames, n_runs, J):
 @pytest.mark.parametrize("strategy", ["dynamic", "binary", "reflex"])
 @pytest.mark.parametrize("config", [ModelConfig(), ModelConfig(count="objects", idle="rest"),
                                     ModelConfig(labelling="window", window_frames=4),
-                                    ModelConfig(count="observations", category_set="accumulated")])
+                                    ModelConfig(count="observations", category_set="accumulated"),
+                                    ModelConfig(empty_label="unknown")])
 def test_batch_equals_runs_one_by_one(strategy, config):
     frames = list(random_frames(np.random.default_rng(3), 60, 5, 4))
     batch = DynamicWeighting(LABELS, 4, 5, strategy, config)
