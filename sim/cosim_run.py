@@ -5,7 +5,8 @@ of ``np.random.SeedSequence(seed).spawn(runs)``; every strategy runs on the same
 Runs are independent, so they go to ``--workers`` local processes and the results do not
 depend on how many there are. Written to ``--out`` (atomically; on Ctrl-C or SIGTERM, what
 was logged so far, complete, with ``"interrupted": true`` in ``metrics.json``: the finished
-runs, and the runs under way up to the frame they had reached):
+runs, and the runs under way up to the frame they had reached; see :func:`write_outputs`
+for an interruption after the runs, and nothing at all before a run's first frame):
 
 - ``log_<strategy>.csv``: one row per run and frame (head yaw, motor order, focus, tracks
   with their labels and weights, ground-truth azimuths, which sources sounded; a label
@@ -30,6 +31,7 @@ import concurrent.futures as futures
 import csv
 import functools
 import io
+import json
 import math
 import multiprocessing
 import signal
@@ -51,6 +53,7 @@ from sim.outputs import (
     atomic_write_json,
     atomic_write_text,
     check_writable,
+    signals_held,
 )
 from sim.plugins import add_plugin_argument, load_plugins, loaded
 from sim.scenario import Scenario, load_scenario
@@ -576,7 +579,8 @@ def run(args) -> int:
         if args.workers == 1:
             for task in tasks:
                 result = simulate_run(task)
-                results.append(result)
+                if result.yaw.size:         # a run stopped before its first frame: nothing
+                    results.append(result)
                 bar.update()
                 if result.interrupted:
                     raise KeyboardInterrupt
@@ -596,9 +600,14 @@ def run(args) -> int:
         except KeyboardInterrupt:
             interrupted = True
     elapsed = time.perf_counter() - started
+    if interrupted and not results:
+        # nothing to keep: the folder's earlier results stay as they are
+        print(f"dwmod cosim: interrupted before any run logged a frame; nothing written to "
+              f"{args.out}", file=sys.stderr)
+        return 130
     results.sort(key=lambda r: (strategies.index(r.strategy), r.run))
-    write_outputs(args, scenario, strategies, model, config, results, interrupted, elapsed,
-                  activity)
+    interrupted = write_outputs(args, scenario, strategies, model, config, results,
+                                interrupted, elapsed, activity)
     return 130 if interrupted else 0
 
 
@@ -639,16 +648,21 @@ def _strategy_files(name: str) -> tuple[str, str, str]:
 def _products(directory=None) -> tuple[str, ...]:
     """Every file ``dwmod cosim`` may write in its output folder: those of every strategy
     registered now and, in ``directory``, those of every strategy an earlier run there
-    wrote (one registered then, perhaps not now), so that a run leaves no other run's
-    strategy files beside its own."""
+    wrote (one registered then, perhaps not now), as its ``metrics.json`` names them, so
+    that a run leaves no other run's strategy files beside its own. A file of the user's
+    whose name only looks like a strategy's (``log_notes.csv``) is not one."""
     from dwmod import STRATEGIES
 
     names = dict.fromkeys(STRATEGIES)
-    if directory is not None and Path(directory).is_dir():
-        for pattern in _strategy_files("*"):
-            prefix, suffix = pattern.split("*")
-            for path in sorted(Path(directory).glob(pattern)):
-                names[path.name[len(prefix):len(path.name) - len(suffix)]] = None
+    earlier = None if directory is None else Path(directory) / "metrics.json"
+    if earlier is not None and earlier.is_file():
+        try:
+            metrics = json.loads(earlier.read_text(encoding="utf-8"))
+            for key in ("strategies", "partial_runs"):
+                names.update(dict.fromkeys(name for name in metrics.get(key) or {}
+                                           if isinstance(name, str)))
+        except (OSError, ValueError, AttributeError, TypeError):
+            pass                    # not an earlier run's metrics: the registered only
     return ("metrics.json", _VIDEO, _FOCUS_PLOT,
             *(f for name in names for f in _strategy_files(name)))
 
@@ -657,7 +671,14 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
                   activity=None):
     """Write the logs, metrics, figures, audio and video of the runs, and print the table;
     ``activity`` is the label-level twin's sound activity (:func:`label_level_activity`),
-    ``None`` for a run without the twin (interrupted)."""
+    ``None`` for a run without the twin (interrupted). Returns whether the command was
+    interrupted, now or before.
+
+    A Ctrl-C or SIGTERM while the label-level twin runs leaves it out; one while the
+    logs, the audio or ``metrics.json`` are written waits until they are; one while the
+    figures or the video are drawn leaves the rest of them out. Either way what is
+    written goes into the folder, and ``metrics.json`` says the command was interrupted.
+    """
     from dwmod import __version__
     from sim import figures
     from sim.binaural import write_wav
@@ -672,9 +693,13 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
     complete = not interrupted
     twin, neck, neck_speed = {}, {}, None
     if complete and activity is not None:
-        twin = label_level_twin(scenario, strategies, args.seed, len(activity), model, activity)
-        neck, neck_speed = neck_twin(scenario, strategies, args.seed, len(activity), model,
-                                     activity)
+        try:
+            twin = label_level_twin(scenario, strategies, args.seed, len(activity), model,
+                                    activity)
+            neck, neck_speed = neck_twin(scenario, strategies, args.seed, len(activity),
+                                         model, activity)
+        except KeyboardInterrupt:
+            interrupted, twin, neck, neck_speed = True, {}, {}, None
     frames = sum(r.yaw.size for r in results)
     wall = sum(r.wall_s for r in results)
     error_rate = scenario.single_error_rate()
@@ -705,30 +730,42 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
               "tracks (id:azimuth_deg:active:audio:visual:weight:object)",
               *(f"true_azimuth_o{o.id}_deg" for o in scenario.objects),
               *(f"sounding_o{o.id}" for o in scenario.objects)]
+    stopped: list = []          # a Ctrl-C or SIGTERM while the outputs are written
     with OutputDir(args.out, products=_products(args.out)) as out:
-        for name, runs in by_strategy.items():
-            if not runs:                           # not started before an interruption
-                continue
-            log, audio, head_yaw = _strategy_files(name)
-            text = io.StringIO()
-            writer = csv.writer(text, lineterminator="\n")
-            writer.writerow(header)
-            for r in runs:
-                text.write(r.log_csv)
-            atomic_write_text(out.path(log), text.getvalue())
-            if runs[0].audio is not None and runs[0].audio.size:
-                write_wav(out.path(audio), runs[0].audio, config.fs, peak_normalise=True)
-            if runs[0].yaw.size:
-                atomic_write_bytes(out.path(head_yaw),
-                                   figures.head_yaw_over_truth(scenario, runs[0], name))
-        if results:
-            atomic_write_bytes(out.path(_FOCUS_PLOT),
-                               figures.cosim_focus(scenario, by_strategy))
-        if args.video and results and results[0].images:
-            from sim.video import write_video
-            write_video(out.path(_VIDEO), scenario, results[0])
-        atomic_write_json(out.path("metrics.json"), metrics)
+        with signals_held(stopped):             # the runs' record, written whole
+            for name, runs in by_strategy.items():
+                if not runs:                       # not started before an interruption
+                    continue
+                log, audio, _ = _strategy_files(name)
+                text = io.StringIO()
+                writer = csv.writer(text, lineterminator="\n")
+                writer.writerow(header)
+                for r in runs:
+                    text.write(r.log_csv)
+                atomic_write_text(out.path(log), text.getvalue())
+                if runs[0].audio is not None and runs[0].audio.size:
+                    write_wav(out.path(audio), runs[0].audio, config.fs, peak_normalise=True)
+        try:
+            if stopped:
+                raise KeyboardInterrupt
+            for name, runs in by_strategy.items():
+                if runs and runs[0].yaw.size:
+                    atomic_write_bytes(out.path(_strategy_files(name)[2]),
+                                       figures.head_yaw_over_truth(scenario, runs[0], name))
+            if results:
+                atomic_write_bytes(out.path(_FOCUS_PLOT),
+                                   figures.cosim_focus(scenario, by_strategy))
+            if args.video and results and results[0].images:
+                from sim.video import write_video
+                write_video(out.path(_VIDEO), scenario, results[0])
+        except KeyboardInterrupt:
+            stopped.append(signal.SIGINT)
+        interrupted = interrupted or bool(stopped)
+        metrics["interrupted"] = interrupted
+        with signals_held(stopped):
+            atomic_write_json(out.path("metrics.json"), metrics)
     print(format_table(metrics, elapsed))
+    return interrupted
 
 
 def format_table(metrics: dict, elapsed: float) -> str:

@@ -104,14 +104,16 @@ def atomic_write_json(path: str | os.PathLike, value) -> None:
 
 
 @contextlib.contextmanager
-def _signals_held():
+def signals_held(arrived: list | None = None):
     """Hold Ctrl-C and SIGTERM back until the block is done: one that arrives meanwhile
-    is noted, and raised as ``KeyboardInterrupt`` when the block ends (Python runs signal
-    handlers in the main thread only; elsewhere the block runs as it is)."""
+    is noted, and raised as ``KeyboardInterrupt`` when the block ends, or, given a list
+    ``arrived``, appended to it and not raised (Python runs signal handlers in the main
+    thread only; elsewhere the block runs as it is)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    arrived = []
+    raise_after = arrived is None
+    arrived = [] if arrived is None else arrived
     held = (signal.SIGINT, signal.SIGTERM)
     previous = [signal.signal(number, lambda signum, frame: arrived.append(signum))
                 for number in held]
@@ -121,7 +123,7 @@ def _signals_held():
         for number, handler in zip(held, previous):
             # (None: a handler not set from Python, which cannot be set back; the default)
             signal.signal(number, signal.SIG_DFL if handler is None else handler)
-    if arrived:
+    if arrived and raise_after:
         raise KeyboardInterrupt
 
 
@@ -182,7 +184,7 @@ class OutputDir:
         names = [str(p.relative_to(self._staging)) for p in staged_files]
         _check_targets(self.directory, names, self._field)   # all, before any is moved
         moved = []
-        with _signals_held():   # a Ctrl-C arriving now takes effect once every file is in
+        with signals_held():    # a Ctrl-C arriving now takes effect once every file is in
             for staged, name in zip(staged_files, names):
                 final = self.directory / name
                 final.parent.mkdir(parents=True, exist_ok=True)

@@ -414,13 +414,20 @@ def test_a_rerun_into_the_same_folder_leaves_none_of_the_earlier_runs_files(tmp_
     assert cosim(tmp_path, short_file, "--strategy", "dynamic,reflex", "--video", *common) == 0
     notes = tmp_path / "out" / "notes.txt"
     notes.write_text("mine")
-    # the files of a strategy that was registered for the earlier run and is not now
+    # a user's file whose name looks like a strategy's log is no strategy's
+    (tmp_path / "out" / "log_notes.csv").write_text("mine too")
+    # the files of a strategy that the earlier run had (a plugin's) and is not registered
+    # now, as its metrics.json names it
+    metrics_path = tmp_path / "out" / "metrics.json"
+    metrics = json.loads(metrics_path.read_text())
+    metrics["strategies"]["slow"] = metrics["strategies"]["dynamic"]
+    metrics_path.write_text(json.dumps(metrics))
     for name in ("log_slow.csv", "audio_slow.wav", "head_yaw_slow.png"):
         (tmp_path / "out" / name).write_text("an earlier run's")
     assert cosim(tmp_path, short_file, "--strategy", "dynamic", *common) == 0
     names = sorted(p.name for p in (tmp_path / "out").iterdir())
     assert names == ["audio_dynamic.wav", "focus_timeline.png", "head_yaw_dynamic.png",
-                     "log_dynamic.csv", "metrics.json", "notes.txt"]   # a user's file stays
+                     "log_dynamic.csv", "log_notes.csv", "metrics.json", "notes.txt"]
     assert notes.read_text() == "mine"
 
 
@@ -579,6 +586,54 @@ def test_interrupted_label_level_keeps_the_co_simulated_runs(tmp_path, short_fil
     assert len(rows) == 1 + 120
     table = capsys.readouterr().out
     assert "INTERRUPTED" in table and "label level" not in table
+
+
+@pytest.mark.parametrize("stage", ["label_level_twin", "neck_twin", "cosim_focus"])
+def test_a_ctrl_c_after_the_runs_keeps_them(tmp_path, short_file, monkeypatch, stage):
+    """Ctrl-C while the label-level twins run, or while the figures are drawn: the runs
+    are written all the same, the figures not drawn yet are left out."""
+    import os
+    import signal
+
+    from sim import cosim_run, figures
+
+    owner = figures if stage == "cosim_focus" else cosim_run
+    real = getattr(owner, stage)
+
+    def interrupted(*args, **kwargs):
+        os.kill(os.getpid(), signal.SIGINT)     # the user's Ctrl-C arrives now
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(owner, stage, interrupted)
+    assert cosim(tmp_path, short_file, "--strategy", "dynamic", "--camera-every", "5",
+                 "--label-runs", "2") == 130
+    out = tmp_path / "out"
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["interrupted"] is True and metrics["strategies"]["dynamic"]["runs"] == 1
+    assert len((out / "log_dynamic.csv").read_text().splitlines()) == 1 + 120
+    assert (out / "audio_dynamic.wav").exists()
+    if stage == "cosim_focus":
+        assert (out / "head_yaw_dynamic.png").exists() and not (out / "focus_timeline.png").exists()
+    else:
+        assert metrics["label_level"] == {} and (out / "focus_timeline.png").exists()
+
+
+def test_a_run_interrupted_before_its_first_frame_leaves_the_folder_as_it_was(
+        tmp_path, short_file, monkeypatch, capsys):
+    from sim import cosim as loop
+
+    assert cosim(tmp_path, short_file, "--strategy", "dynamic", "--camera-every", "5",
+                 "--label-runs", "1") == 0
+    out = tmp_path / "out"
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+
+    def step(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(loop.CoSimulation, "step", step)
+    assert cosim(tmp_path, short_file, "--camera-every", "5") == 130
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert "nothing written to" in capsys.readouterr().err
 
 
 def test_the_scenario_sets_the_camera_rate_unless_told_otherwise(tmp_path, capsys):
