@@ -258,6 +258,36 @@ def _scenario(folder: Path, given: str | None):
                      "give --scenario")
 
 
+def _was_interrupted(folder: Path) -> bool:
+    """Whether the folder's ``metrics.json`` says its runs were interrupted (False when it
+    cannot tell)."""
+    try:
+        return json.loads((folder / "metrics.json").read_text(encoding="utf-8")) \
+            .get("interrupted") is True
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _check_lengths(path: Path, runs: dict, scenario, interrupted: bool) -> None:
+    """Refuse a log whose runs cannot be the scenario's: a run longer than the scenario,
+    or none as long as it in runs that were not interrupted (ignitions would be judged at
+    the wrong frames, or every run taken for one cut short)."""
+    if not runs:
+        return
+    n = scenario.n_frames
+    lengths = {run: len(r.yaw) for run, r in runs.items()}
+    longest = max(lengths.values())
+    hint = f"were the runs made with another scenario than {scenario.source}? (--scenario)"
+    if longest > n:
+        run = max(lengths, key=lengths.get)
+        raise InputError(str(path), f"run {run}", f"has {longest} frames, the scenario {n}: "
+                         + hint)
+    if longest < n and not interrupted:
+        raise InputError(str(path), "(runs)", f"no run has the scenario's {n} frames (the "
+                         f"longest {longest}), and metrics.json does not say they were "
+                         "interrupted: " + hint)
+
+
 def run(args) -> int:
     from sim.outputs import atomic_write_text, check_writable
 
@@ -274,11 +304,16 @@ def run(args) -> int:
         [s.strip() for s in args.strategy.split(",") if s.strip()]
     unknown = [s for s in names if s not in logs]
     if unknown or not names:
-        raise InputError("command line", "--strategy" if args.strategy else "DIR",
+        raise InputError("command line", "--strategy" if args.strategy is not None else "DIR",
                          f"no log_{unknown[0] if unknown else '<strategy>'}.csv in {folder}"
                          + (f" (there are: {', '.join(logs)})" if logs else ""))
     ids = [o.id for o in scenario.objects]
-    turns = {name: fire_turns(scenario, name, read_log(logs[name], ids)) for name in names}
+    interrupted = _was_interrupted(folder)
+    turns = {}
+    for name in names:
+        runs = read_log(logs[name], ids)
+        _check_lengths(logs[name], runs, scenario, interrupted)
+        turns[name] = fire_turns(scenario, name, runs)
     columns = [f.name for f in fields(FireTurn)]
     if args.csv is not None:
         text = io.StringIO()

@@ -177,6 +177,28 @@ def test_bad_input_is_named(tmp_path, capsys):
     assert "log_dynamic.csv: line 2: cannot be read" in capsys.readouterr().err
 
 
+def test_logs_of_another_scenario_are_refused(tmp_path, capsys):
+    """Runs longer than the scenario, or none as long in runs not interrupted: the logs
+    are another scenario's, and their ignitions would be judged at the wrong frames or
+    not at all."""
+    (tmp_path / "fire.yaml").write_text(yaml.safe_dump(FIRE))
+    given = ["--scenario", str(tmp_path / "fire.yaml")]
+    write_log(tmp_path / "log_dynamic.csv",
+              [log_row(0, n, 0.0, -1, 0, []) for n in range(150)])
+    assert main(["fire-turns", str(tmp_path), *given]) == 2
+    assert "log_dynamic.csv: run 0: has 150 frames, the scenario 120" in capsys.readouterr().err
+    write_log(tmp_path / "log_dynamic.csv", [log_row(0, n, 0.0, -1, 0, []) for n in range(80)])
+    (tmp_path / "metrics.json").write_text(json.dumps({"interrupted": False}))
+    assert main(["fire-turns", str(tmp_path), *given]) == 2
+    assert "no run has the scenario's 120 frames (the longest 80)" in capsys.readouterr().err
+    # interrupted runs: the one cut short is left out, as metrics.json leaves it out
+    (tmp_path / "metrics.json").write_text(json.dumps({"interrupted": True}))
+    assert main(["fire-turns", str(tmp_path), *given]) == 0
+    assert "no ignition in the logs" in capsys.readouterr().out
+    assert main(["fire-turns", str(tmp_path), *given, "--strategy", ""]) == 2
+    assert "--strategy: no log_<strategy>.csv" in capsys.readouterr().err
+
+
 def test_an_ignition_in_the_scenarios_last_second_is_not_judged(tmp_path):
     from sim.cosim_run import RunResult, summarise_runs
 
