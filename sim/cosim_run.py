@@ -241,29 +241,36 @@ def run_metrics(scenario: Scenario, result: RunResult) -> dict:
         on_it = facing_turned(scenario, result.yaw, result.motor, result.true_azimuth, k)
         fire_turns.append(bool(on_it[onset:end].any()))
     before, after = attended_errors(scenario, result)
-    moves, focus_changes = _moves(result, scenario.rest_azimuth)
-    return {"moves": moves, "focus_changes": focus_changes,
+    moves, focus_changes, within = _moves(result, scenario.rest_azimuth)
+    return {"moves": moves, "focus_changes": focus_changes, "turns_within_object": within,
             "on_target_fraction": float(on.mean()) if T else float("nan"),
             "latency_s": latency, "fire_turns": fire_turns,
             "attended_error_before": before, "attended_error_after": after,
             "realtime_factor": T * scenario.frame_s / result.wall_s if result.wall_s > 0 else float("nan")}
 
 
-def _moves(result: RunResult, rest_azimuth: float) -> tuple[int, int]:
-    """Head movements, and changes of the attended object.
+def _moves(result: RunResult, rest_azimuth: float) -> tuple[int, int, int]:
+    """Head movements, changes of the attended object, and turns within one object.
 
     A head movement is a change of the attended object (the model's focus slot) that
     moves the motor order by more than ``FACING_TOLERANCE``: passing the focus between two
     tracks of one talker, or between neighbours a few degrees apart, does not turn the
     head. At the label level the objects of a scenario stand further apart than that, so
-    the two counts agree there.
+    the two counts agree there. A turn within one object is a frame on which the motor
+    order moves by more than ``FACING_TOLERANCE`` with the focus on the same slot (its
+    track jumped, as when a side reversal carries it to the mirror image): the head
+    turns, but not to another object, so it is not a head movement of the paper's
+    count; it is counted apart.
     """
     from sim.gepe import wrap_angle
 
-    changes = np.flatnonzero(np.diff(result.focus_slot, prepend=-1) != 0)
-    before = np.concatenate(([rest_azimuth], result.motor))[changes]
-    jumps = np.abs(wrap_angle(result.motor[changes] - before)) > FACING_TOLERANCE
-    return int(np.count_nonzero(jumps)), int(changes.size)
+    focus = result.focus_slot
+    changes = np.flatnonzero(np.diff(focus, prepend=-1) != 0)
+    motor = np.concatenate(([rest_azimuth], result.motor))
+    jumps = np.abs(wrap_angle(result.motor[changes] - motor[changes])) > FACING_TOLERANCE
+    steps = np.abs(wrap_angle(np.diff(motor))) > FACING_TOLERANCE          # per frame
+    held = np.concatenate(([False], (focus[1:] == focus[:-1]) & (focus[1:] >= 0)))
+    return int(np.count_nonzero(jumps)), int(changes.size), int(np.count_nonzero(steps & held))
 
 
 def attended_errors(scenario: Scenario, result: RunResult) -> tuple[list, list]:
@@ -327,6 +334,7 @@ def summarise_runs(scenario: Scenario, results: list[RunResult]) -> dict:
     per_run = [run_metrics(scenario, r) for r in results]
     moves = np.array([m["moves"] for m in per_run], dtype=float)
     focus_changes = np.array([m["focus_changes"] for m in per_run], dtype=float)
+    within = np.array([m["turns_within_object"] for m in per_run], dtype=float)
     latency = np.array([x for m in per_run for x in m["latency_s"]], dtype=float)
     fire = [x for m in per_run for x in m["fire_turns"]]
     before = [x for m in per_run for x in m["attended_error_before"]]
@@ -340,6 +348,7 @@ def summarise_runs(scenario: Scenario, results: list[RunResult]) -> dict:
         "mean_moves": float(moves.mean()),
         "var_moves": float(moves.var()),
         "mean_focus_changes": float(focus_changes.mean()),
+        "mean_turns_within_object": float(within.mean()),
         "on_target_fraction": float(np.mean([m["on_target_fraction"] for m in per_run])),
         "latency_s_mean": float(np.nanmean(latency)) if np.isfinite(latency).any() else None,
         "missed_event_fraction": float(np.mean(~np.isfinite(latency))) if latency.size else 0.0,
@@ -823,8 +832,13 @@ def format_table(metrics: dict, elapsed: float) -> str:
         lines.append(f"label: the label level, {head}; neck: the label level with the "
                      f"robot's neck, {metrics['label_level_neck_speed_deg_s']:.0f}°/s within "
                      "its joint range")
-    lines.append(f"moves: turns of the motor order by more than "
-                 f"{metrics['facing_tolerance_deg']:.0f}°; variance: population; facing: "
+    within = {name: s["mean_turns_within_object"] for name, s in metrics["strategies"].items()
+              if s.get("mean_turns_within_object") is not None}
+    if within:
+        lines.append("turns within one object (a track's jump, not counted in moves), per run: "
+                     + ", ".join(f"{name} {value:.2f}" for name, value in within.items()))
+    lines.append(f"moves: changes of the attended object that turn the motor order by more "
+                 f"than {metrics['facing_tolerance_deg']:.0f}°; variance: population; facing: "
                  f"within {metrics['facing_tolerance_deg']:.0f}° (fire<1s: the order too); "
                  "errors: localisation of the attended object before / after the turn to it")
     lines.append(f"real-time factor {f(metrics['realtime_factor'], '.1f')}× per run; "

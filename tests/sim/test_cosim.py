@@ -588,6 +588,17 @@ def test_interrupted_label_level_keeps_the_co_simulated_runs(tmp_path, short_fil
     assert "INTERRUPTED" in table and "label level" not in table
 
 
+def test_a_head_movement_is_a_turn_to_another_object_and_a_tracks_jump_is_counted_apart():
+    from sim.cosim_run import _moves
+
+    # rest 0°; slot 0 at 30°, its track jumps to 150° (a side reversal); slot 1 takes the
+    # focus there (no turn); its track jumps to 60°; a passing of the focus 5° over
+    focus = np.array([0, 0, 0, 1, 1, 2])
+    motor = np.radians([30.0, 30.0, 150.0, 150.0, 60.0, 65.0])
+    moves, changes, within = _moves(SimpleNamespace(focus_slot=focus, motor=motor), 0.0)
+    assert (moves, changes, within) == (1, 3, 2)
+
+
 @pytest.mark.parametrize("stage", ["label_level_twin", "neck_twin", "cosim_focus"])
 def test_a_ctrl_c_after_the_runs_keeps_them(tmp_path, short_file, monkeypatch, stage):
     """Ctrl-C while the label-level twins run, or while the figures are drawn: the runs
