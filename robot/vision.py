@@ -549,12 +549,18 @@ class VisualLabelExpert:
                                       dtype=cv2.CV_32S).ravel()
             head_area = int(head_columns.sum()) // 255
             column = hx + float(head_columns @ self._ramp[:hw]) / (255.0 * head_area)
+            # the row of the same region: with the camera pitched, a pixel's azimuth
+            # depends on its row too, and the clothing's row beside the head's column
+            # points off to the side
+            head_rows = cv2.reduce(skin_mask[hy:hy + hh, hx:hx + hw], 1, cv2.REDUCE_SUM,
+                                   dtype=cv2.CV_32S).ravel()
+            row = hy + float(head_rows @ self._ramp[:hh]) / (255.0 * head_area)
         else:
-            column = centre_x
+            column, row = centre_x, centre_y
         column += 0.5  # pixel index i covers [i, i + 1)
         position, rotation, origin = pose
         lateral = (self._cx - column) / self._f
-        ray = _rotate(rotation, lateral, (self._cy - (centre_y + 0.5)) / self._f)
+        ray = _rotate(rotation, lateral, (self._cy - (row + 0.5)) / self._f)
         norm = math.hypot(ray[0], ray[1])
         horizontal = (ray[0] / norm, ray[1] / norm)
 

@@ -136,6 +136,36 @@ def test_the_bearing_follows_the_pixel_column_and_the_camera_orientation():
     assert math.degrees(wrap_angle(fire.azimuth_world - yaw - expected)) == pytest.approx(0.0, abs=1e-6)
 
 
+@pytest.mark.parametrize("pitch_deg", [-20.0, -10.0])
+def test_a_persons_bearing_holds_with_the_head_pitched(pitch_deg):
+    """With the camera pitched (here up, the persons' heads in the image) a pixel's
+    azimuth depends on its row as well as its column: a person's bearing comes from its
+    head's column and row (the clothing's row beside the head's column was 1-1.4° off at
+    20°)."""
+    from sim.scenario import parse_scenario
+
+    raw = {"name": "pitched", "n_frames": 5,
+           "modalities": [{"name": "visual", "labels": ["person", "fire"], "needs_view": True}],
+           "objects": [{"id": k + 1, "azimuth_deg": azimuth, "labels": {"visual": [[0, 5, "person"]]},
+                        "body": {"kind": "person", "distance_m": distance}}
+                       for k, (azimuth, distance) in enumerate([(35.0, 2.5), (-12.0, 3.0)])]}
+    world = World(parse_scenario(raw, "pitched.yaml"), np.random.default_rng(0))
+    try:
+        world.head.reset(math.radians(10.0), math.radians(pitch_deg))
+        world.step_frame()
+        frames = world.head_frames()
+        detections = expert().detect(world.render().rgb, frames.camera_position,
+                                     frames.camera_rotation, frames.head_position)
+        truth = world.ground_truth().azimuth_world
+    finally:
+        world.close()
+    persons = [d for d in detections if d.label == PERSON]
+    assert len(persons) == 2
+    for d in persons:
+        error = min(abs(math.degrees(wrap_angle(d.azimuth_world - t))) for t in truth)
+        assert error < 0.3
+
+
 def test_out_of_view_and_hidden_objects_get_the_empty_label():
     # o1 in front, o2 straight behind it (hidden), o3 behind the robot (out of view)
     image, position, rotation, origin, azimuth = render([
