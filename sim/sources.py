@@ -342,7 +342,10 @@ class Crackling(SoundSource):
     Single cracks arrive as a Poisson process (25 per second) with heavy-tailed (Pareto, shape 3.5)
     amplitudes; bursts of 5-20 cracks within 40-150 ms arrive at 1.5 per second. Each crack
     is a short (0.5-1 ms) decaying high-passed click. Underneath, brown-ish noise (white
-    noise through a one-pole low-pass at 200 Hz) at about -15 dB re the cracks.
+    noise through a one-pole low-pass at 200 Hz), which carries more of the power than the
+    cracks: +2.8 dB re them at 16 kHz (+2.4 at 8 kHz, +3.0 at 48 kHz, measured over
+    100 s), so that most of the fire's calibrated level lies below a few hundred hertz,
+    and the cracks stand out above it.
     """
 
     kind = "crackling"
