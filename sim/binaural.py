@@ -72,6 +72,19 @@ from robot.checks import is_number as _is_number
 from sim.outputs import atomic_write_bytes
 from sim.sources import check_sampling_rate, db_spl_to_pa
 
+#: Head-shadow FIR taps up to 16 kHz (:attr:`BinauralConfig.effective_shadow_taps`).
+_SHADOW_TAPS_AT_16K = 33
+
+
+def taps_spanning(taps_at_16k: int, fs: float) -> int:
+    """An odd FIR length: ``taps_at_16k`` up to 16 kHz, above it the fewest odd taps
+    spanning at least as long (a filter's low-frequency accuracy follows its length in
+    time)."""
+    if fs <= 16000.0:
+        return int(taps_at_16k)
+    taps = int(math.ceil(taps_at_16k * fs / 16000.0 - 1e-9))
+    return taps if taps % 2 else taps + 1
+
 
 @dataclass(frozen=True)
 class BinauralConfig:
@@ -92,8 +105,15 @@ class BinauralConfig:
     head_shadow : bool
         Apply Brown & Duda's head-shadow filter (the ILD); ``False`` leaves only delays and
         ``1 / r``.
-    shadow_taps : int
-        Length of the linear-phase head-shadow FIR, odd, in [9, 255].
+    shadow_taps : int or None
+        Length of the linear-phase head-shadow FIR, odd, in [9, 511]. ``None`` (default):
+        :attr:`effective_shadow_taps`, 33 up to 16 kHz and as many as span the same
+        2.06 ms above it (67 at 32 kHz, 99 at 48 kHz): a filter as short in time at a
+        higher rate smears the shelf of the shadow further down in frequency (33 taps at
+        48 kHz gave a 100 Hz tone from 90° an ILD of 4.1 dB, where the model's is 0.1).
+        Even at 16 kHz the 33 taps leave the filter up to 0.7 dB off the model at the
+        lowest frequencies (the facing ear; 0.3 dB in the deepest shadow): 129 taps bring
+        that under 0.1 dB.
     snr_db : float or None
         Diffuse background noise ``snr_db`` below ``snr_reference_db_spl`` at each ear;
         ``None`` for none.
@@ -110,7 +130,7 @@ class BinauralConfig:
     speed_of_sound_m_s: float = bm.SPEED_OF_SOUND_M_S
     itd_model: str = "woodworth"
     head_shadow: bool = True
-    shadow_taps: int = 33
+    shadow_taps: int | None = None
     snr_db: float | None = None
     snr_reference_db_spl: float = 60.0
     max_distance_m: float = 20.0
@@ -131,9 +151,12 @@ class BinauralConfig:
             raise ValueError(f"itd_model must be one of {bm.ITD_MODELS}, got {self.itd_model!r}")
         if not isinstance(self.head_shadow, bool):
             raise ValueError(f"head_shadow must be true or false, got {self.head_shadow!r}")
-        if (isinstance(self.shadow_taps, bool) or not isinstance(self.shadow_taps, (int, np.integer))
-                or not 9 <= self.shadow_taps <= 255 or self.shadow_taps % 2 == 0):
-            raise ValueError(f"shadow_taps must be an odd integer in [9, 255], got {self.shadow_taps!r}")
+        if self.shadow_taps is not None and (
+                isinstance(self.shadow_taps, bool)
+                or not isinstance(self.shadow_taps, (int, np.integer))
+                or not 9 <= self.shadow_taps <= 511 or self.shadow_taps % 2 == 0):
+            raise ValueError("shadow_taps must be an odd integer in [9, 511] or None, "
+                             f"got {self.shadow_taps!r}")
         if self.snr_db is not None and (not _is_number(self.snr_db) or not math.isfinite(self.snr_db)):
             raise ValueError(f"snr_db must be a finite number of dB or None, got {self.snr_db!r}")
         if not _is_number(self.snr_reference_db_spl) or not -20 <= self.snr_reference_db_spl <= 160:
@@ -147,6 +170,14 @@ class BinauralConfig:
     def frame_samples(self) -> int:
         """Samples per frame."""
         return int(round(self.fs * self.frame_s))
+
+    @property
+    def effective_shadow_taps(self) -> int:
+        """:attr:`shadow_taps`, or for ``None`` 33 taps up to 16 kHz and the same time span
+        above it."""
+        if self.shadow_taps is not None:
+            return int(self.shadow_taps)
+        return taps_spanning(_SHADOW_TAPS_AT_16K, self.fs)
 
 
 class SourceGeometry(NamedTuple):
@@ -306,7 +337,7 @@ class SphericalHead(HeadModel):
     Notes
     -----
     The head-shadow filter is the magnitude ``|H(omega, theta)|`` of Brown & Duda's Eq. (2)
-    (time constant ``a / (2 c)``), made a linear-phase FIR of ``config.shadow_taps`` taps by
+    (time constant ``a / (2 c)``), made a linear-phase FIR of ``config.effective_shadow_taps`` taps by
     frequency sampling and a Hann window, tabulated over ``alpha`` in ``[alpha_min, 2]``
     (1024 values) and linearly interpolated in between.
 
@@ -319,7 +350,7 @@ class SphericalHead(HeadModel):
 
     def __init__(self, config: BinauralConfig):
         self.config = config
-        self.taps = int(config.shadow_taps)
+        self.taps = config.effective_shadow_taps
         self.half = (self.taps - 1) // 2
         # shift all delays so that the leading ear's delay stays >= 2 samples near the head
         self.lead_samples = math.ceil(bm.max_itd(config.itd_model, config.head_radius_m,
@@ -485,6 +516,9 @@ class BinauralRenderer:
     Woodworth (1938); Brown & Duda (1998); Laakso et al. (1996); Habets & Gannot (2007).
     """
 
+    #: Taps of the diffuse noise's coherence filters up to 16 kHz; the same time span above
+    #: it (:func:`taps_spanning`): as few taps at 48 kHz realised a coherence of 0.74 at
+    #: 0 Hz where it is 1 (0.97 at 16 kHz).
     _NOISE_TAPS = 65
 
     def __init__(self, n_sources: int, config: BinauralConfig | None = None,
@@ -502,7 +536,8 @@ class BinauralRenderer:
         self._max_delay = int(math.ceil((cfg.max_distance_m / cfg.speed_of_sound_m_s)
                                         * cfg.fs + 2 * self.head.latency_samples)) + 4
         self._history = np.zeros((self.n_sources, self._max_delay))
-        self._context_length = max(self.head.taps, self._NOISE_TAPS) - 1
+        self._noise_taps = taps_spanning(self._NOISE_TAPS, cfg.fs)
+        self._context_length = max(self.head.taps, self._noise_taps) - 1
         n_rows = 2 * self.n_sources + (2 if self.config.snr_db is not None else 0)
         self._context = np.zeros((n_rows, self._context_length))
         self._ramps: dict[int, np.ndarray] = {}
@@ -529,7 +564,7 @@ class BinauralRenderer:
         spectra = self._noise_filters.get(n_fft)
         if spectra is None:
             cfg = self.config
-            taps = self._NOISE_TAPS
+            taps = self._noise_taps
             n_design = 8 * taps
             freqs = np.fft.rfftfreq(n_design, 1.0 / cfg.fs)
             spacing = 2.0 * cfg.head_radius_m

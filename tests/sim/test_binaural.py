@@ -334,3 +334,37 @@ def test_scipy_fft_of_a_frame_is_numpys(rows, samples, n_fft):
         expected = np.fft.irfft(ears[None], n_fft, axis=-1)
         assert back.shape == expected.shape
         np.testing.assert_allclose(back, expected, rtol=0, atol=1e-12 * np.abs(expected).max())
+
+
+def _low_tone_ild_db(fs, shadow_taps=None):
+    """ILD of a 100 Hz tone from 90° (left), 2 m away, over 45 frames."""
+    config = BinauralConfig(fs=fs, shadow_taps=shadow_taps)
+    renderer = BinauralRenderer(1, config)
+    mics, rotation = yaw_head_pose(0.0)
+    n = config.frame_samples
+    tone = np.sin(2 * np.pi * 100.0 * np.arange(50 * n) / fs)[None]
+    ears = np.concatenate([renderer.render_frame(tone[:, k * n:(k + 1) * n], [[0.0, 2.0, 0.0]],
+                                                 mics, rotation) for k in range(50)], axis=1)
+    rms = np.sqrt(np.mean(ears[:, 5 * n:] ** 2, axis=1))
+    return 20 * np.log10(rms[0] / rms[1])
+
+
+def test_the_head_shadow_at_low_frequencies_does_not_worsen_with_the_rate():
+    """The shadow filter spans the same time at any rate above 16 kHz (a filter as short in
+    time smears its shelf down to 0 Hz: 33 taps at 48 kHz gave this tone a 4.1 dB ILD);
+    129 taps follow the model's 0.1 dB within 0.2."""
+    model = bm.ild_db(np.pi / 2, [100.0])[0]
+    at_16k = _low_tone_ild_db(16000.0)
+    assert abs(at_16k - model) < 1.0                     # the default's 33 taps
+    for fs in (32000.0, 48000.0):
+        assert abs(_low_tone_ild_db(fs) - at_16k) < 0.1
+    assert abs(_low_tone_ild_db(16000.0, shadow_taps=129) - model) < 0.2
+
+
+@pytest.mark.parametrize("fs", [16000.0, 48000.0])
+def test_the_diffuse_noise_keeps_its_low_frequency_coherence_at_any_rate(fs):
+    renderer = BinauralRenderer(0, BinauralConfig(fs=fs, snr_db=0.0), np.random.default_rng(1))
+    h1, h_gamma, h_rest = renderer._noise_spectra(8192)[:, 3]       # about 6-18 Hz
+    coherence = abs(h_gamma * np.conj(h1)) / np.sqrt(abs(h1) ** 2 * (abs(h_gamma) ** 2
+                                                                    + abs(h_rest) ** 2))
+    assert coherence > 0.95                                # the field's: 1.00
