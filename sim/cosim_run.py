@@ -34,6 +34,7 @@ import io
 import json
 import math
 import multiprocessing
+import re
 import signal
 import sys
 import time
@@ -668,8 +669,11 @@ def _products(directory=None) -> tuple[str, ...]:
         try:
             metrics = json.loads(earlier.read_text(encoding="utf-8"))
             for key in ("strategies", "partial_runs"):
+                # (a name that could reach outside the folder is no strategy's)
                 names.update(dict.fromkeys(name for name in metrics.get(key) or {}
-                                           if isinstance(name, str)))
+                                           if isinstance(name, str)
+                                           and re.fullmatch(r"[\w.-]+", name)
+                                           and not name.startswith(".")))
         except (OSError, ValueError, AttributeError, TypeError):
             pass                    # not an earlier run's metrics: the registered only
     return ("metrics.json", _VIDEO, _FOCUS_PLOT,
