@@ -33,6 +33,27 @@ spherical head does not make); against the diffuse noise a broadband source's SN
 lower than set by as much. A talker's energy lies mostly below 1 kHz. Render at 32 kHz or
 more where the top octave matters; the localisation expert's default band is fitted to
 rates below 16 kHz (:class:`robot.localisation.LocaliserConfig`).
+
+Known errors, not corrected yet (each correction changes every closed-loop run, so each
+waits for a change that measures all of the closed loop's figures again):
+
+- When a frame's delays move, its reads share one window while the fractional delays
+  stay in [-0.5, 1.5), where the interpolator is off its central interval (at ``fs/4``
+  +0.68 dB and 0.10 samples of phase delay at the interval's ends); as the whole-sample
+  part of a delay moves by one between frames, the same read point jumps from an
+  off-centre interpolator to a centred one. A 4 kHz tone at 16 kHz from a source walking
+  away at 1.05 m/s steps by up to 1.7 dB at frame boundaries (1.1 dB on average), and by
+  up to 0.35 and 0.69 dB from a still source while the head turns at 90 and 200°/s;
+  within frames by 0.04 dB. Reading per sample whenever the fractional delays leave
+  [0, 1) removes the steps (0.04 dB).
+- The 16 kHz head-shadow filter's 33 taps leave it up to 0.7 dB off the model at the
+  lowest frequencies (:attr:`BinauralConfig.shadow_taps`), and the 65 taps of the noise's
+  coherence filters realise a coherence of 0.97 near 0 Hz where the field's is 1.
+- :mod:`sim.cosim` places an absent object's source 3 m ahead of the head; on the frame
+  it appears and sounds, its delay moves from there to its place across the frame, so
+  that frame's ITD is swept (0.51 ms by cross-correlation for a source at 90°, whose ITD
+  is 0.66 ms from the next frame on).
+
 Optionally a measured HRIR set read from a SOFA file (:class:`SofaHead`, the ``sofa`` extra)
 replaces the spherical head.
 
