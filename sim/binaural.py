@@ -45,7 +45,8 @@ waits for a change that measures all of the closed loop's figures again):
   away at 1.05 m/s steps by up to 1.7 dB at frame boundaries (1.1 dB on average), and by
   up to 0.35 and 0.69 dB from a still source while the head turns at 90 and 200°/s;
   within frames by 0.04 dB. Reading per sample whenever the fractional delays leave
-  [0, 1) removes the steps (0.04 dB).
+  [0, 1) removes the steps (0.04 dB); tried on the closed loop's 250 seeded runs of the
+  fire scenario, it changed the fire turn of 9 of them (181 in time against 182).
 - The 16 kHz head-shadow filter's 33 taps leave it up to 0.7 dB off the model at the
   lowest frequencies (:attr:`BinauralConfig.shadow_taps`), and the 65 taps of the noise's
   coherence filters realise a coherence of 0.97 near 0 Hz where the field's is 1.
