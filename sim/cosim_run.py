@@ -758,21 +758,20 @@ def write_outputs(args, scenario, strategies, model, config, results, interrupte
                 atomic_write_text(out.path(log), text.getvalue())
                 if runs[0].audio is not None and runs[0].audio.size:
                     write_wav(out.path(audio), runs[0].audio, config.fs, peak_normalise=True)
-        try:
-            if stopped:
-                raise KeyboardInterrupt
-            for name, runs in by_strategy.items():
-                if runs and runs[0].yaw.size:
-                    atomic_write_bytes(out.path(_strategy_files(name)[2]),
-                                       figures.head_yaw_over_truth(scenario, runs[0], name))
-            if results:
-                atomic_write_bytes(out.path(_FOCUS_PLOT),
-                                   figures.cosim_focus(scenario, by_strategy))
-            if args.video and results and results[0].images:
-                from sim.video import write_video
-                write_video(out.path(_VIDEO), scenario, results[0])
-        except KeyboardInterrupt:
-            stopped.append(signal.SIGINT)
+        if not stopped:                         # the figures and the video, until a stop
+            try:
+                for name, runs in by_strategy.items():
+                    if runs and runs[0].yaw.size:
+                        atomic_write_bytes(out.path(_strategy_files(name)[2]),
+                                           figures.head_yaw_over_truth(scenario, runs[0], name))
+                if results:
+                    atomic_write_bytes(out.path(_FOCUS_PLOT),
+                                       figures.cosim_focus(scenario, by_strategy))
+                if args.video and results and results[0].images:
+                    from sim.video import write_video
+                    write_video(out.path(_VIDEO), scenario, results[0])
+            except KeyboardInterrupt:
+                stopped.append(signal.SIGINT)
         interrupted = interrupted or bool(stopped)
         metrics["interrupted"] = interrupted
         with signals_held(stopped):
